@@ -1,0 +1,61 @@
+"""What a method receives for one run: scene, problem, nodes, effects, and the phase timer."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .nodes import NodeSet
+    from .problems import Problem
+    from .scene import Scene
+
+__all__ = ["PHASES", "RunContext"]
+
+#: phases every result reports (seconds; 0.0 where a method has no such phase)
+PHASES = ("nodes", "neighbors", "shape", "assemble", "solve", "post")
+
+
+@dataclass
+class RunContext:
+    """One run. Methods time their work with ``with ctx.phase("assemble"):`` and wrap the work of
+    each declared effect in ``with ctx.effect("gravity") as params:``; an effect that the scene did
+    not declare is never entered, and the result lists exactly the effects that ran.
+    """
+
+    scene: Scene
+    problem: Problem
+    nodes: NodeSet | None
+    timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))
+    effects_ran: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def options(self) -> dict[str, Any]:
+        """The validated [method] table (without ``name``)."""
+        return dict(self.scene.method.options)
+
+    @property
+    def declared_effects(self) -> dict[str, dict[str, Any]]:
+        return {k: dict(v) for k, v in self.scene.effects.items()}
+
+    @contextmanager
+    def phase(self, name: str) -> Iterator[None]:
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+
+    @contextmanager
+    def effect(self, name: str) -> Iterator[dict[str, Any]]:
+        if name not in self.scene.effects:
+            raise RuntimeError(f"effect {name!r} was not declared by the scene")  # a method bug
+        t0 = time.perf_counter()
+        try:
+            yield dict(self.scene.effects[name])
+        finally:
+            self.effects_ran[name] = self.effects_ran.get(name, 0.0) + time.perf_counter() - t0

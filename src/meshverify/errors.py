@@ -1,0 +1,50 @@
+"""Errors that meshverify reports to users as one clear line, never as a traceback."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+__all__ = ["MeshverifyError", "SceneError", "SolveError"]
+
+
+class MeshverifyError(Exception):
+    """Base class of every error that the command line prints as a message (exit code 2)."""
+
+
+def _fmt_allowed(allowed: Any) -> str:
+    if isinstance(allowed, str):
+        return allowed
+    if isinstance(allowed, Iterable):
+        items = [repr(a) if isinstance(a, str) else str(a) for a in allowed]
+        return ", ".join(items) if items else "(none)"
+    return str(allowed)
+
+
+class SceneError(MeshverifyError):
+    """A bad scene (or study) entry: names the key, the bad value and what is allowed.
+
+    >>> str(SceneError("method.integration", "scnii", ["gauss", "dni", "scni"]))
+    "method.integration = 'scnii' is not allowed; allowed: 'gauss', 'dni', 'scni'"
+    """
+
+    def __init__(self, key: str, value: Any, allowed: Any, problem: str | None = None):
+        self.key = key
+        self.value = value
+        self.allowed = allowed
+        what = problem or "is not allowed"
+        shown = "(missing)" if value is _MISSING else repr(value)
+        super().__init__(f"{key} = {shown} {what}; allowed: {_fmt_allowed(allowed)}")
+
+
+class _Missing:
+    def __repr__(self) -> str:
+        return "(missing)"
+
+
+_MISSING = _Missing()
+SceneError.MISSING = _MISSING  # type: ignore[attr-defined]
+
+
+class SolveError(MeshverifyError):
+    """A run that cannot go on (singular system, diverging run): the message is the diagnosis."""

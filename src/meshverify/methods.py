@@ -1,0 +1,70 @@
+"""The one registry through which the runner finds every method.
+
+A method is ``solve(ctx: RunContext) -> Solution`` plus the schema of its [method] table and the
+effects it supports. Methods register themselves here; the FEM reference does it through the
+``meshverify.methods`` entry point (so the core never imports skfem).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
+from typing import TYPE_CHECKING, Any
+
+from .errors import SceneError
+from .schema import Option
+
+if TYPE_CHECKING:
+    from .context import RunContext
+    from .solution import Solution
+
+__all__ = ["Method", "register_method", "get_method", "available_methods"]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A registered method.
+
+    ``options``: schema of the keys of [method] besides ``name``; ``effects``: effects it can add
+    to its step; ``kinds``: problem kinds it solves; ``order(options)``: the polynomial order
+    that selects the problem's expected rates.
+    """
+
+    name: str
+    solve: Callable[[RunContext], Solution]
+    options: dict[str, Option]
+    effects: frozenset[str] = frozenset()
+    kinds: frozenset[str] = frozenset({"poisson", "elasticity"})
+    description: str = ""
+    order: Callable[[dict[str, Any]], int] = field(default=lambda options: 1)
+
+
+_METHODS: dict[str, Method] = {}
+_loaded = False
+
+
+def register_method(method: Method) -> Method:
+    _METHODS[method.name] = method
+    return method
+
+
+def _load_entry_points() -> None:
+    global _loaded
+    if _loaded:
+        return
+    _loaded = True
+    for ep in entry_points(group="meshverify.methods"):
+        ep.load()()
+
+
+def available_methods() -> dict[str, Method]:
+    _load_entry_points()
+    return dict(_METHODS)
+
+
+def get_method(name: str) -> Method:
+    methods = available_methods()
+    if name not in methods:
+        raise SceneError("method.name", name, sorted(methods), "is an unknown method")
+    return methods[name]

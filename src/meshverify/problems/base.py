@@ -1,0 +1,155 @@
+"""What a problem is: domain, material, loads, boundary parts, exact fields, expected rates.
+
+A problem class holds its parameters (overridable from the scene's [problem] table) and the
+default material; an instance is built for one scene and answers every question a method, the
+FEM reference, the norms and the report ask. Exact solutions live here and nowhere else.
+
+Conventions: points ``x`` have shape (n, 2); scalar problems (Poisson, -div(grad u) = f) have
+``n_components = 1``; elasticity (-div sigma = b) has 2. Fields return (n, ncomp); gradients
+(n, ncomp, 2) with ``[:, i, j] = d u_i / d x_j``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar
+
+import numpy as np
+
+from ..geometry import Domain
+from ..material import Material
+from ..schema import Option
+
+if TYPE_CHECKING:
+    from ..solution import Solution
+
+__all__ = ["BoundaryCondition", "Quantity", "Problem"]
+
+
+@dataclass(frozen=True)
+class BoundaryCondition:
+    """Data on one boundary part.
+
+    ``kind = "dirichlet"``: ``value(x)`` -> (n, ncomp) prescribed u; only ``components`` are fixed
+    (None = all; a roller fixes one). ``kind = "neumann"``: ``value(x, normal)`` -> (n, ncomp),
+    the traction sigma.n (elasticity) or flux grad(u).n (Poisson).
+    """
+
+    part: str
+    kind: str
+    value: Callable[..., np.ndarray]
+    components: tuple[int, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("dirichlet", "neumann"):
+            raise ValueError(f"boundary condition kind {self.kind!r}")
+
+
+@dataclass(frozen=True)
+class Quantity:
+    """A quantity of interest: ``evaluate(solution)`` -> float, compared with ``reference``."""
+
+    name: str
+    reference: float
+    evaluate: Callable[[Solution], float]
+    description: str = ""
+    source: str = ""
+
+    def measure(self, solution: Solution) -> dict[str, float]:
+        value = float(self.evaluate(solution))
+        rel = abs(value - self.reference) / abs(self.reference) if self.reference else abs(value)
+        return {"value": value, "reference": float(self.reference), "rel_error": float(rel)}
+
+
+class Problem:
+    """Base class; subclasses set the class attributes and implement the hooks below."""
+
+    #: registry name, used in scene files
+    name: ClassVar[str]
+    #: one line for `meshverify problems`
+    description: ClassVar[str]
+    #: "poisson" or "elasticity"
+    kind: ClassVar[str]
+    #: parameters overridable from [problem]: name -> Option (with default and doc)
+    parameters: ClassVar[dict[str, Option]] = {}
+    #: material defaults for elasticity problems (keys of Material)
+    default_material: ClassVar[dict[str, Any]] = {}
+    #: expected convergence rates by polynomial order of the method: {1: {"l2": 2, "h1": 1}, ...}
+    expected_rates: ClassVar[dict[int, dict[str, float]]] = {
+        1: {"l2": 2.0, "h1": 1.0, "energy": 1.0},
+        2: {"l2": 3.0, "h1": 2.0, "energy": 2.0},
+    }
+    #: True when exact_u / exact_grad are available
+    has_exact: ClassVar[bool] = True
+    #: True when no Dirichlet condition removes the rigid-body / constant modes
+    free_floating: ClassVar[bool] = False
+
+    def __init__(self, params: dict[str, Any], material: Material | None):
+        self.params = dict(params)
+        self.material = material
+        self.domain: Domain = self.build_domain()
+
+    # ---- convenience -----------------------------------------------------------------------
+    @property
+    def n_components(self) -> int:
+        return 1 if self.kind == "poisson" else 2
+
+    def __getattr__(self, item: str) -> Any:
+        # problem parameters read as attributes: self.L, self.P, ...
+        params = self.__dict__.get("params", {})
+        if item in params:
+            return params[item]
+        raise AttributeError(item)
+
+    # ---- hooks -----------------------------------------------------------------------------
+    def build_domain(self) -> Domain:
+        raise NotImplementedError  # abstract: every problem defines its domain
+
+    def body_force(self, x: np.ndarray) -> np.ndarray:
+        """Source f (Poisson) or body force b (elasticity), (n, ncomp). Default zero."""
+        return np.zeros((len(x), self.n_components))
+
+    def boundary_conditions(self) -> list[BoundaryCondition]:
+        raise NotImplementedError  # abstract: every problem defines its boundary data
+
+    def exact_u(self, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError(f"problem {self.name!r} has no exact solution")
+
+    def exact_grad(self, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError(f"problem {self.name!r} has no exact solution")
+
+    def exact_stress(self, x: np.ndarray) -> np.ndarray:
+        """Cauchy stress (n, 2, 2) of the exact field (elasticity)."""
+        return self.material.stress(self.exact_grad(x))
+
+    def quantities(self) -> list[Quantity]:
+        """Quantities of interest with their reference values."""
+        return []
+
+    # ---- shared helpers for subclasses -----------------------------------------------------
+    def exact_traction(self, x: np.ndarray, normal: np.ndarray) -> np.ndarray:
+        """sigma(x) n (elasticity) or grad u . n (Poisson) from the exact field, (n, ncomp)."""
+        if self.kind == "poisson":
+            return np.einsum("nij,nj->ni", self.exact_grad(x), normal)
+        return np.einsum("nij,nj->ni", self.exact_stress(x), normal)
+
+    def exact_dirichlet(self, part: str, components: tuple[int, ...] | None = None) -> BoundaryCondition:
+        return BoundaryCondition(part, "dirichlet", self.exact_u, components)
+
+    def exact_neumann(self, part: str) -> BoundaryCondition:
+        return BoundaryCondition(part, "neumann", self.exact_traction)
+
+
+@dataclass
+class _Registry:
+    problems: dict[str, type[Problem]] = field(default_factory=dict)
+
+
+REGISTRY = _Registry()
+
+
+def register_problem(cls: type[Problem]) -> type[Problem]:
+    """Class decorator: make a problem available to scenes under ``cls.name``."""
+    REGISTRY.problems[cls.name] = cls
+    return cls

@@ -1,0 +1,141 @@
+"""Small declarative validation of TOML tables: every error names key, value and what is allowed.
+
+A table schema is a dict ``{key: Option}``. ``validate_table`` rejects unknown keys (suggesting the
+closest known one, so ``intergration`` points at ``integration``), fills defaults, checks types,
+choices and bounds, and returns a plain dict.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from .errors import SceneError
+
+__all__ = ["Option", "REQUIRED", "validate_table", "check_unknown_keys"]
+
+
+class _Required:
+    def __repr__(self) -> str:
+        return "REQUIRED"
+
+
+REQUIRED: Any = _Required()
+
+
+@dataclass(frozen=True)
+class Option:
+    """One key of a table.
+
+    ``kind``: "float", "int", "str", "bool", "list[str]", "list[float]", "table", "any".
+    ``choices``: allowed values; ``low``/``high``: bounds, exclusive unless ``low_inclusive`` /
+    ``high_inclusive``; ``check``: extra callable returning an error text or None.
+    """
+
+    kind: str
+    default: Any = REQUIRED
+    doc: str = ""
+    choices: tuple | None = None
+    low: float | None = None
+    high: float | None = None
+    low_inclusive: bool = False
+    high_inclusive: bool = False
+    check: Callable[[Any], str | None] | None = field(default=None, compare=False)
+
+    def describe(self) -> str:
+        parts = [self.kind]
+        if self.choices:
+            parts.append("one of " + ", ".join(map(repr, self.choices)))
+        if self.low is not None or self.high is not None:
+            lo = "[" if self.low_inclusive else "("
+            hi = "]" if self.high_inclusive else ")"
+            a = "-inf" if self.low is None else f"{self.low:g}"
+            b = "inf" if self.high is None else f"{self.high:g}"
+            parts.append(f"in {lo}{a}, {b}{hi}")
+        return ", ".join(parts)
+
+    def coerce(self, key: str, value: Any) -> Any:
+        kind = self.kind
+        if kind == "any":
+            return value
+        if kind == "float":
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise SceneError(key, value, "a number", "is not a number")
+            value = float(value)
+            if not math.isfinite(value):
+                raise SceneError(key, value, "a finite number", "is not finite")
+        elif kind == "int":
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise SceneError(key, value, "an integer", "is not an integer")
+        elif kind == "str":
+            if not isinstance(value, str):
+                raise SceneError(key, value, "a string", "is not a string")
+        elif kind == "bool":
+            if not isinstance(value, bool):
+                raise SceneError(key, value, "true or false", "is not a boolean")
+        elif kind == "list[str]":
+            if isinstance(value, str):
+                value = [value]
+            if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+                raise SceneError(key, value, "a list of strings", "is not a list of strings")
+            if self.choices:
+                for v in value:
+                    if v not in self.choices:
+                        raise SceneError(key, v, self.choices, "is not a known entry")
+            return list(value)
+        elif kind == "list[float]":
+            ok = isinstance(value, list) and all(
+                isinstance(v, int | float) and not isinstance(v, bool) for v in value
+            )
+            if not ok:
+                raise SceneError(key, value, "a list of numbers", "is not a list of numbers")
+            return [float(v) for v in value]
+        elif kind == "table":
+            if not isinstance(value, Mapping):
+                raise SceneError(key, value, "a table", "is not a table")
+            return dict(value)
+        if self.choices is not None and value not in self.choices:
+            raise SceneError(key, value, self.choices)
+        if self.low is not None:
+            bad = value < self.low if self.low_inclusive else value <= self.low
+            if bad:
+                raise SceneError(key, value, self.describe(), "is out of range")
+        if self.high is not None:
+            bad = value > self.high if self.high_inclusive else value >= self.high
+            if bad:
+                raise SceneError(key, value, self.describe(), "is out of range")
+        if self.check is not None:
+            msg = self.check(value)
+            if msg:
+                raise SceneError(key, value, msg)
+        return value
+
+
+def check_unknown_keys(table: Mapping[str, Any], known: Any, prefix: str) -> None:
+    """Raise on the first key of ``table`` that is not in ``known``, suggesting a close match."""
+    known = list(known)
+    for key in table:
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise SceneError(f"{prefix}{key}", table[key], known or "(no keys)", f"is an unknown key{hint}")
+
+
+def validate_table(
+    table: Mapping[str, Any] | None, schema: Mapping[str, Option], prefix: str
+) -> dict[str, Any]:
+    """Validate ``table`` against ``schema``; ``prefix`` is the dotted path used in messages ("method.")."""
+    table = dict(table or {})
+    check_unknown_keys(table, schema, prefix)
+    out: dict[str, Any] = {}
+    for key, opt in schema.items():
+        if key in table:
+            out[key] = opt.coerce(prefix + key, table[key])
+        elif opt.default is REQUIRED:
+            raise SceneError(prefix + key, SceneError.MISSING, opt.describe(), "is required")  # type: ignore[attr-defined]
+        else:
+            out[key] = opt.default
+    return out
