@@ -49,6 +49,6 @@ def make_problem(name: str, params: dict[str, Any] | None = None, material: Mate
     cls = get_problem_class(name)
     full = {k: opt.default for k, opt in cls.parameters.items()}
     full.update(params or {})
-    if cls.kind == "elasticity" and material is None:
+    if cls.resolve_kind(full) == "elasticity" and material is None:
         material = Material(**cls.default_material)
     return cls(full, material)

@@ -90,6 +90,12 @@ class Problem:
         self.material = material
         self.domain: Domain = self.build_domain()
 
+    @classmethod
+    def resolve_kind(cls, params: dict[str, Any]) -> str:
+        """The problem kind for these (validated) parameters; a problem whose kind depends on
+        its parameters (``manufactured``) overrides this."""
+        return cls.kind
+
     # ---- convenience -----------------------------------------------------------------------
     @property
     def n_components(self) -> int:

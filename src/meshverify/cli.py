@@ -1,0 +1,136 @@
+"""The ``meshverify`` command: run | problems | methods | effects.
+
+Errors in the input are printed as one line (``error: ...``) with exit code 2 and no traceback;
+a run that fails while solving prints its diagnosis and exits with 1 (``--debug`` shows the
+traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from . import __version__
+from .errors import MeshverifyError
+
+__all__ = ["main"]
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    return str(v)
+
+
+def format_result(record: dict[str, Any]) -> str:
+    """A short human-readable table of one result record."""
+    lines = [
+        f"scene    {record['scene']['name']}   problem {record['problem']}   method {record['method']} "
+        f"({', '.join(f'{k}={v}' for k, v in record['scene']['method'].items() if k != 'name')})",
+        f"status   {record['status']}" + (f": {record['error']}" if record.get("error") else ""),
+        f"nodes    {_fmt(record['n_nodes'])}   dofs {_fmt(record['n_dof'])}   h {_fmt(record['h'])}",
+    ]
+    if record["errors"]:
+        lines.append("errors   " + "   ".join(f"{k} {v:.3e}" for k, v in record["errors"].items()))
+    for name, q in record["quantities"].items():
+        lines.append(f"quantity {name} = {q['value']:.6g}   reference {q['reference']:.6g}   "
+                     f"rel. error {q['rel_error']:.2e}")
+    t = record["timings"]
+    lines.append("timings  " + "   ".join(f"{k} {v:.3f}s" for k, v in t.items() if v or k == "total"))
+    if record["effects"]:
+        lines.append("effects  " + ", ".join(record["effects"]))
+    for note in record.get("notes", []):
+        lines.append(f"note     {note}")
+    return "\n".join(lines)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .run import run_scene
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    record = run_scene(scene, args.out)
+    if args.json:
+        print(json.dumps({k: v for k, v in record.items() if k != "traceback"}, indent=2, default=str))
+    else:
+        print(format_result(record))
+        if args.out:
+            print(f"wrote    {args.out}/result.json" + (", fields.vtu" if record["status"] == "ok"
+                                                         and scene.outputs.vtu else ""))
+    if record["status"] != "ok":
+        if args.debug and record.get("traceback"):
+            print(record["traceback"], file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_problems(args: argparse.Namespace) -> int:
+    from .problems import available
+
+    for name, cls in sorted(available().items()):
+        print(f"{name:18s} {cls.kind:10s} {cls.description}")
+        for key, opt in cls.parameters.items():
+            print(f"{'':18s}   {key} = {opt.default!r}   {opt.doc}")
+        if cls.default_material:
+            mat = ", ".join(f"{k}={v}" for k, v in cls.default_material.items())
+            print(f"{'':18s}   material: {mat}")
+    return 0
+
+
+def _cmd_methods(args: argparse.Namespace) -> int:
+    from .methods import available_methods
+
+    for name, m in sorted(available_methods().items()):
+        print(f"{name:8s} {m.description}")
+        for key, opt in m.options.items():
+            print(f"{'':8s}   {key} = {opt.default!r}   {opt.describe()}   {opt.doc}")
+        print(f"{'':8s}   effects: {', '.join(sorted(m.effects)) or '(none)'}")
+    return 0
+
+
+def _cmd_effects(args: argparse.Namespace) -> int:
+    from .effects import EFFECTS, supporting_methods
+
+    for name, e in EFFECTS.items():
+        who = ", ".join(supporting_methods(name)) or "no method yet"
+        print(f"{name:22s} {e.doc}   [{who}]")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="meshverify", description="Meshfree methods verified against FEM.")
+    p.add_argument("--version", action="version", version=f"meshverify {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="solve one scene and write DIR/result.json and DIR/fields.vtu")
+    r.add_argument("scene", help="scene file (TOML)")
+    r.add_argument("--out", help="output folder (nothing is written without it)")
+    r.add_argument("--json", action="store_true", help="print the result record as JSON")
+    r.add_argument("--debug", action="store_true", help="show the traceback of a failed run")
+    r.set_defaults(func=_cmd_run)
+    sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
+    sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
+    sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(
+        func=_cmd_effects)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except MeshverifyError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

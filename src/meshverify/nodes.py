@@ -1,0 +1,163 @@
+"""Node sets: regular grid, perturbed grid, random, or the points of a mesh file.
+
+Every layout starts from the domain's mapped grid (``Domain.structured_grid``), so a FEM mesh and
+a meshfree node set of one scene share their nodes. Each node knows the boundary parts it lies on
+(``NodeSet.boundary``), and nodal volumes (Voronoi cells clipped to the domain) are available to
+every method (``NodeSet.volumes``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import shapely
+
+from .errors import SceneError
+from .geometry import Domain
+
+__all__ = ["NodeSet", "make_nodes", "NODE_KINDS"]
+
+NODE_KINDS = ("grid", "perturbed", "random", "file")
+
+
+@dataclass(frozen=True, eq=False)
+class NodeSet:
+    """Nodes of one scene.
+
+    points: (n, 2). spacing: the nominal nodal spacing h. boundary: part name -> indices of the
+    nodes on that part (a corner node is on two parts). cells: ("quad", (nc, 4)) for grid and
+    perturbed layouts of mapped domains, the file's ("triangle" | "quad", cells) for mesh files,
+    else None; FEM builds its mesh from them, meshfree methods may ignore them.
+    """
+
+    points: np.ndarray
+    kind: str
+    spacing: float
+    domain: Domain = field(repr=False)
+    boundary: dict[str, np.ndarray] = field(repr=False)
+    cells: tuple[str, np.ndarray] | None = field(default=None, repr=False)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @cached_property
+    def on_boundary(self) -> np.ndarray:
+        """Boolean mask (n,) of nodes on any boundary part."""
+        mask = np.zeros(len(self.points), bool)
+        for idx in self.boundary.values():
+            mask[idx] = True
+        return mask
+
+    @cached_property
+    def volumes(self) -> np.ndarray:
+        """Area of each node's Voronoi cell clipped to the domain, shape (n,). Sums to the area
+        of the domain's polygonal outline."""
+        return voronoi_cells(self.points, self.domain)[1]
+
+
+def voronoi_cells(points: np.ndarray, domain: Domain) -> tuple[list, np.ndarray]:
+    """Voronoi cells of ``points`` clipped to the domain outline: (polygons, areas (n,))."""
+    shape = domain.shape
+    x0, y0, x1, y1 = shape.bounds
+    pad = 2.0 * max(x1 - x0, y1 - y0)
+    envelope = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
+    mp = shapely.MultiPoint(points)
+    regions = shapely.get_parts(shapely.voronoi_polygons(mp, extend_to=envelope, ordered=True))
+    clipped = shapely.intersection(regions, shape)
+    return list(clipped), shapely.area(clipped)
+
+
+def tag_boundary(points: np.ndarray, domain: Domain, tol: float) -> dict[str, np.ndarray]:
+    """Indices of points within ``tol`` of each boundary part."""
+    return {
+        name: np.flatnonzero(domain.part_distance(name, points) <= tol) for name in domain.parts
+    }
+
+
+def _boundary_mask(points: np.ndarray, domain: Domain, tol: float) -> np.ndarray:
+    mask = np.zeros(len(points), bool)
+    for idx in tag_boundary(points, domain, tol).values():
+        mask[idx] = True
+    return mask
+
+
+def make_nodes(
+    domain: Domain,
+    kind: str,
+    spacing: float,
+    jitter: float = 0.0,
+    seed: int = 0,
+    file: str | None = None,
+) -> NodeSet:
+    """Build a node set.
+
+    grid: the mapped grid. perturbed: interior grid nodes moved by a uniform random offset of at
+    most ``jitter * spacing`` per coordinate (seeded), boundary nodes kept. random: as many
+    interior points as the grid has, uniform in the domain (seeded, rejection-sampled and kept
+    at least spacing/4 from the boundary), plus the grid's boundary nodes. file: the points of a
+    mesh file read with meshio (z dropped).
+    """
+    tol = 1e-9 * spacing
+    cells = None
+    if kind in ("grid", "perturbed", "random"):
+        points, quads = domain.structured_grid(spacing)
+        points = points.copy()
+        on_bnd = _boundary_mask(points, domain, tol)
+        rng = np.random.default_rng(seed)
+        if kind == "perturbed":
+            shift = rng.uniform(-jitter * spacing, jitter * spacing, size=points.shape)
+            points[~on_bnd] += shift[~on_bnd]
+            if quads is not None:
+                cells = ("quad", quads)
+        elif kind == "random":
+            n_inner = int((~on_bnd).sum())
+            inner = _random_interior(domain, n_inner, spacing, rng)
+            points = np.vstack([points[on_bnd], inner])
+        elif quads is not None:
+            cells = ("quad", quads)
+    elif kind == "file":
+        points, cells = _read_mesh_file(file)
+        tol = 1e-6 * spacing
+    else:
+        raise SceneError("nodes.kind", kind, NODE_KINDS)
+    return NodeSet(points, kind, float(spacing), domain, tag_boundary(points, domain, tol), cells)
+
+
+def _random_interior(domain: Domain, n: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
+    x0, y0, x1, y1 = domain.bbox
+    out: list[np.ndarray] = []
+    count = 0
+    while count < n:
+        cand = rng.uniform([x0, y0], [x1, y1], size=(2 * n + 16, 2))
+        keep = shapely.contains_xy(domain.shape, cand[:, 0], cand[:, 1])
+        cand = cand[keep]
+        dist = np.min(np.column_stack([domain.part_distance(p, cand) for p in domain.parts]), axis=1)
+        cand = cand[dist > 0.25 * spacing]
+        out.append(cand)
+        count += len(cand)
+    return np.vstack(out)[:n]
+
+
+def _read_mesh_file(file: str | None) -> tuple[np.ndarray, tuple[str, np.ndarray] | None]:
+    import meshio
+
+    path = Path(file or "")
+    if not file or not path.is_file():
+        raise SceneError("nodes.file", file, "the path of an existing mesh file", "does not exist")
+    try:
+        mesh = meshio.read(path)
+    except Exception as exc:  # meshio raises many kinds; the user needs the reason, not the type
+        raise SceneError("nodes.file", file, "a mesh file meshio can read", f"cannot be read ({exc})") from None
+    points = np.asarray(mesh.points, float)
+    if points.ndim != 2 or len(points) == 0:
+        raise SceneError("nodes.file", file, "a mesh file with at least one point", "has no points")
+    points = points[:, :2].copy()
+    cells = None
+    for block in mesh.cells:
+        if block.type in ("triangle", "quad"):
+            cells = (block.type, np.asarray(block.data))
+            break
+    return points, cells

@@ -1,0 +1,96 @@
+"""Error norms, the same code for every method.
+
+All Galerkin norms are computed on the domain's own fine quadrature (``Domain.quadrature(h)``:
+sub-cells of size h/2 on the exact geometry, 5x5 Gauss points each), never on a method's nodes or
+cells, so two methods at the same h are measured by the same rule. With e = u - u_h:
+
+    l2      = ||e||_L2 / ||u||_L2
+    h1      = |e|_H1 / |u|_H1                       (seminorm, ||grad e||_L2)
+    energy  = sqrt(a(e, e)) / sqrt(a(u, u))         (a = int eps:sigma for elasticity; = h1 for Poisson)
+    max_abs = max over the quadrature points of |e(x)|   (absolute, Euclidean over components)
+    nodal   = sqrt(sum_I V_I |e(x_I)|^2) / sqrt(sum_I V_I |u(x_I)|^2)   (particle methods)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+
+import numpy as np
+
+from .problems import Problem
+from .solution import Solution
+
+__all__ = ["integrate", "l2_norm", "error_norms", "nodal_error"]
+
+QUAD_ORDER = 5
+
+
+def integrate(f: Callable[[np.ndarray], np.ndarray], points: np.ndarray, weights: np.ndarray) -> float:
+    """sum_q w_q f(x_q) for a scalar field f: (nq, 2) -> (nq,)."""
+    return float(np.dot(weights, f(points)))
+
+
+def l2_norm(values: np.ndarray, weights: np.ndarray) -> float:
+    """sqrt(sum_q w_q |v_q|^2) for values of shape (nq,), (nq, c) or (nq, c, d)."""
+    v = np.asarray(values).reshape(len(weights), -1)
+    return float(np.sqrt(np.dot(weights, np.sum(v * v, axis=1))))
+
+
+def _ratio(num: float, den: float) -> float:
+    return num / den if den > 0 else num
+
+
+def error_norms(
+    problem: Problem,
+    solution: Solution,
+    h: float,
+    norms: Iterable[str] = ("l2", "h1", "energy", "max_abs"),
+    quadrature: tuple[np.ndarray, np.ndarray] | None = None,
+    chunk: int = 200_000,
+) -> dict[str, float]:
+    """Relative errors of ``solution`` against the problem's exact field (formulas in the module doc).
+
+    ``quadrature`` overrides the domain's rule (points (nq, 2), weights (nq,)); evaluation is
+    chunked so that a million quadrature points stay within memory.
+    """
+    norms = [n for n in norms if n != "nodal"]
+    if not norms:
+        return {}
+    x, w = quadrature if quadrature is not None else problem.domain.quadrature(h, QUAD_ORDER)
+    sums = dict.fromkeys(("e0", "u0", "e1", "u1", "ea", "ua"), 0.0)
+    max_abs = 0.0
+    need_grad = any(n in norms for n in ("h1", "energy"))
+    for start in range(0, len(x), chunk):
+        xs, ws = x[start:start + chunk], w[start:start + chunk]
+        u = problem.exact_u(xs)
+        e = u - solution.evaluate(xs)
+        sums["e0"] += float(np.dot(ws, np.sum(e * e, axis=1)))
+        sums["u0"] += float(np.dot(ws, np.sum(u * u, axis=1)))
+        max_abs = max(max_abs, float(np.max(np.linalg.norm(e, axis=1))))
+        if need_grad:
+            g = problem.exact_grad(xs)
+            ge = g - solution.gradient(xs)
+            sums["e1"] += float(np.dot(ws, np.sum(ge * ge, axis=(1, 2))))
+            sums["u1"] += float(np.dot(ws, np.sum(g * g, axis=(1, 2))))
+            if problem.kind == "elasticity":
+                sums["ea"] += float(np.dot(ws, problem.material.energy_density(ge)))
+                sums["ua"] += float(np.dot(ws, problem.material.energy_density(g)))
+            else:
+                sums["ea"], sums["ua"] = sums["e1"], sums["u1"]
+    out: dict[str, float] = {}
+    if "l2" in norms:
+        out["l2"] = _ratio(np.sqrt(sums["e0"]), np.sqrt(sums["u0"]))
+    if "h1" in norms:
+        out["h1"] = _ratio(np.sqrt(sums["e1"]), np.sqrt(sums["u1"]))
+    if "energy" in norms:
+        out["energy"] = _ratio(np.sqrt(sums["ea"]), np.sqrt(sums["ua"]))
+    if "max_abs" in norms:
+        out["max_abs"] = max_abs
+    return out
+
+
+def nodal_error(problem: Problem, points: np.ndarray, values: np.ndarray, volumes: np.ndarray) -> float:
+    """Volume-weighted relative nodal error of particle values (n, ncomp) at ``points`` (n, 2)."""
+    u = problem.exact_u(points)
+    e = u - values
+    return _ratio(l2_norm(e, volumes), l2_norm(u, volumes))

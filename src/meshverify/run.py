@@ -1,0 +1,211 @@
+"""One run: Scene -> nodes -> method (+ effects) -> Solution -> norms and quantities -> result record.
+
+``run_scene`` returns the result record (the contents of result.json) and, given an output
+folder, writes ``fields.vtu`` and then ``result.json``, each atomically (temporary file, then
+rename), so a reader never sees half a result and result.json appears last.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import tempfile
+import time
+import traceback
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .context import RunContext
+from .errors import MeshverifyError, SceneError, SolveError
+from .methods import get_method
+from .nodes import make_nodes
+from .norms import error_norms, nodal_error
+from .scene import Scene
+from .solution import Solution
+
+__all__ = ["run_scene", "write_json_atomic", "write_fields"]
+
+
+def write_json_atomic(path: Path, data: Any) -> None:
+    """Write JSON to ``path`` through a temporary file in the same folder and os.replace."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(data, fh, indent=2, default=_json_default)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, tuple | set | frozenset):
+        return list(o)
+    return str(o)
+
+
+def _pad3(a: np.ndarray) -> np.ndarray:
+    """Vectors (n, 2) -> (n, 3) for VTK; scalars (n, 1) -> (n,)."""
+    if a.ndim == 2 and a.shape[1] == 1:
+        return a[:, 0]
+    if a.ndim == 2 and a.shape[1] == 2:
+        return np.column_stack([a, np.zeros(len(a))])
+    return a
+
+
+def _field_data(scene: Scene, problem, solution: Solution, points: np.ndarray) -> dict[str, np.ndarray]:
+    """The point data asked for by [outputs] fields, computed only if asked."""
+    fields = set(scene.outputs.fields)
+    data: dict[str, np.ndarray] = {}
+    uh = solution.evaluate(points)
+    data["u"] = _pad3(uh)
+    exact = problem.has_exact and not scene.effects
+    if exact and fields & {"exact", "error"}:
+        u = problem.exact_u(points)
+        if "exact" in fields:
+            data["u_exact"] = _pad3(u)
+        if "error" in fields:
+            data["u_error"] = _pad3(u - uh)
+    if fields & {"grad", "strain", "stress"}:
+        g = solution.gradient(points)
+        if "grad" in fields:
+            data["grad_u"] = g.reshape(len(points), -1)
+        if problem.kind == "elasticity":
+            eps = 0.5 * (g + np.swapaxes(g, 1, 2))
+            if "strain" in fields:
+                data["strain"] = np.column_stack([eps[:, 0, 0], eps[:, 1, 1], 2 * eps[:, 0, 1]])
+            if "stress" in fields:
+                s = problem.material.stress(g)
+                data["stress"] = np.column_stack([s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]])
+                data["von_mises"] = np.sqrt(
+                    s[:, 0, 0] ** 2 - s[:, 0, 0] * s[:, 1, 1] + s[:, 1, 1] ** 2 + 3 * s[:, 0, 1] ** 2
+                )
+    return data
+
+
+def write_fields(path: Path, points: np.ndarray, cells, point_data: dict[str, np.ndarray]) -> None:
+    """Write a VTU file with meshio, atomically (temporary name ending in .vtu, then rename)."""
+    import meshio
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pts = np.column_stack([points, np.zeros(len(points))])
+    mesh = meshio.Mesh(pts, cells, point_data=point_data)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".vtu")
+    os.close(fd)
+    try:
+        meshio.write(tmp, mesh, file_format="vtu")
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _finite(solution: Solution) -> None:
+    vals = np.asarray(solution.values)
+    if not np.all(np.isfinite(vals)):
+        bad = int(np.count_nonzero(~np.isfinite(vals)))
+        raise SolveError(
+            f"the solution has {bad} non-finite values of {vals.size}: the system is singular or the "
+            "run diverged; check supports, boundary conditions and material parameters"
+        )
+
+
+def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
+    """Run one validated scene; returns the result record, written to ``out`` if given.
+
+    Input errors (SceneError) propagate before anything is written. A run that fails while
+    solving (SolveError, or any unexpected exception) returns and writes a record with
+    ``status = "failed"`` and the diagnosis in ``error``; nothing half-computed is reported.
+    """
+    t_start = time.perf_counter()
+    method = get_method(scene.method.name)
+    problem = scene.build_problem()
+    if problem.free_floating:
+        raise SceneError(
+            "problem.name", problem.name, "a problem with supports (use `meshverify modes` for this one)",
+            "has no essential boundary conditions, so a static solve is singular",
+        )
+    ctx = RunContext(scene=scene, problem=problem, nodes=None)
+    record: dict[str, Any] = {
+        "scene": scene.to_dict(),
+        "scene_key": scene.key(),
+        "problem": problem.name,
+        "method": method.name,
+        "n_nodes": None,
+        "n_dof": None,
+        "h": scene.nodes.spacing,
+        "errors": {},
+        "quantities": {},
+        "timings": {},
+        "effects": [],
+        "status": "ok",
+        "version": __version__,
+        "notes": ctx.notes,
+    }
+    solution: Solution | None = None
+    try:
+        with ctx.phase("nodes"):
+            ns = scene.nodes
+            ctx.nodes = make_nodes(problem.domain, ns.kind, ns.spacing, ns.jitter, ns.seed, ns.file)
+        solution = method.solve(ctx)
+        _finite(solution)
+        with ctx.phase("post"):
+            record["n_nodes"] = int(len(solution.nodes))
+            record["n_dof"] = int(solution.n_dof)
+            norms = scene.outputs.norms
+            if problem.has_exact and scene.effects:
+                ctx.notes.append("errors not computed: the exact solution does not include the declared "
+                                 f"effects {sorted(scene.effects)}")
+            elif problem.has_exact:
+                record["errors"] = error_norms(problem, solution, scene.nodes.spacing, norms)
+                if "nodal" in norms:
+                    record["errors"]["nodal"] = nodal_error(
+                        problem, solution.nodes, solution.values, _volumes(ctx, solution)
+                    )
+            else:
+                ctx.notes.append(f"problem {problem.name!r} has no exact solution: errors are not computed")
+            if not scene.effects:
+                record["quantities"] = {q.name: q.measure(solution) for q in problem.quantities()}
+            vis_points, vis_cells = solution.visualisation()
+            point_data = _field_data(scene, problem, solution, vis_points) if scene.outputs.vtu else None
+    except MeshverifyError as exc:
+        if isinstance(exc, SceneError):
+            raise
+        record["status"] = "failed"
+        record["error"] = str(exc)
+    except Exception as exc:  # noqa: BLE001 - recorded, not hidden: the run's status says failed
+        record["status"] = "failed"
+        record["error"] = f"{type(exc).__name__}: {exc}"
+        record["traceback"] = traceback.format_exc()
+    record["timings"] = {**ctx.timings, **ctx.effects_ran, "total": time.perf_counter() - t_start}
+    record["effects"] = sorted(ctx.effects_ran)
+    record["effect_timings"] = dict(ctx.effects_ran)
+    record["environment"] = {"python": platform.python_version(), "machine": platform.machine(),
+                             "numpy": np.__version__}
+    if out is not None:
+        out = Path(out)
+        if record["status"] == "ok" and scene.outputs.vtu and point_data is not None:
+            write_fields(out / "fields.vtu", vis_points, vis_cells, point_data)
+        write_json_atomic(out / "result.json", record)
+    return record
+
+
+def _volumes(ctx: RunContext, solution: Solution) -> np.ndarray:
+    if ctx.nodes is not None and len(ctx.nodes) == len(solution.nodes):
+        return ctx.nodes.volumes
+    from .nodes import voronoi_cells
+
+    return voronoi_cells(solution.nodes, ctx.problem.domain)[1]
