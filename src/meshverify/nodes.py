@@ -66,6 +66,9 @@ def voronoi_cells(points: np.ndarray, domain: Domain) -> tuple[list, np.ndarray]
     envelope = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
     mp = shapely.MultiPoint(points)
     regions = shapely.get_parts(shapely.voronoi_polygons(mp, extend_to=envelope, ordered=True))
+    # GEOS returns self-touching rings for co-circular points (regular grids): repair those
+    bad = ~shapely.is_valid(regions)
+    regions[bad] = shapely.make_valid(regions[bad])
     clipped = shapely.intersection(regions, shape)
     return list(clipped), shapely.area(clipped)
 

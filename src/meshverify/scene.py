@@ -58,6 +58,12 @@ class NodeSpec:
     seed: int = 0
     file: str | None = None
 
+    def to_dict(self) -> dict[str, Any]:
+        """Only the keys that this kind of node set takes (so the dict validates again)."""
+        keys = {"grid": ("kind", "spacing"), "perturbed": ("kind", "spacing", "jitter", "seed"),
+                "random": ("kind", "spacing", "seed"), "file": ("kind", "spacing", "file")}[self.kind]
+        return {k: getattr(self, k) for k in keys}
+
 
 @dataclass(frozen=True)
 class MethodSpec:
@@ -90,7 +96,7 @@ class Scene:
         d: dict[str, Any] = {
             "name": self.name,
             "problem": {"name": self.problem.name, **_plain(self.problem.params)},
-            "nodes": {k: v for k, v in vars(self.nodes).items() if v is not None},
+            "nodes": self.nodes.to_dict(),
             "method": {"name": self.method.name, **_plain(self.method.options)},
             "effects": _plain(self.effects),
             "outputs": _plain(vars(self.outputs)),

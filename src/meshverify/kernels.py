@@ -1,0 +1,115 @@
+"""Window functions and SPH kernels, any dimension, with radial derivatives.
+
+Two families share the code:
+
+- RK windows ``phi_a(z)`` of the normalised distance z = r / a (support z < 1), unnormalised,
+  as RKPM uses them (Chen et al. 1996; RKPM2D, Huang et al. 2020):
+  cubic B-spline  2/3 - 4z^2 + 4z^3 (z <= 1/2), 4/3 - 4z + 4z^2 - 4/3 z^3 (1/2 < z <= 1);
+  quintic B-spline (support 1, scaled from the six-knot spline);
+  the seed's cubic spline, mapped to z = q/2 (so its support 2h becomes a).
+- SPH kernels ``W(r, h)`` normalised to unit integral in 1D, 2D and 3D (q = r/h):
+  cubic spline (Monaghan & Lattanzio 1985; the seed) alpha {1 - 1.5q^2 + 0.75q^3 (q<=1);
+  0.25 (2-q)^3 (1<=q<=2)}, alpha = 2/(3h), 10/(7 pi h^2), 1/(pi h^3);
+  quintic spline (Morris et al. 1997, support 3h) alpha {(3-q)^5 - 6(2-q)^5 + 15(1-q)^5},
+  alpha = 1/(120h), 7/(478 pi h^2), 1/(120 pi h^3) (checked by exact integration; the
+  3/(359 pi) often quoted for 3D does not integrate to 1);
+  Wendland C2 (Wendland 1995, support 2h; Dehnen & Aly 2012): 1D alpha (1-q/2)^3 (1.5q+1),
+  alpha = 5/(8h); 2D and 3D alpha (1-q/2)^4 (2q+1), alpha = 7/(4 pi h^2), 21/(16 pi h^3).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+__all__ = ["WINDOWS", "window", "SPH_KERNELS", "sph_kernel", "sph_support"]
+
+Radial = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+def _cubic_bspline(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    z = np.abs(z)
+    inner = z <= 0.5
+    outer = (z > 0.5) & (z < 1.0)
+    f = np.where(inner, 2 / 3 - 4 * z**2 + 4 * z**3, 0.0)
+    f = np.where(outer, 4 / 3 - 4 * z + 4 * z**2 - 4 / 3 * z**3, f)
+    df = np.where(inner, -8 * z + 12 * z**2, 0.0)
+    df = np.where(outer, -4 + 8 * z - 4 * z**2, df)
+    return f, df
+
+
+def _quintic_bspline(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # the quintic B-spline (3-q)^5 - 6(2-q)^5 + 15(1-q)^5 on q = 3z, divided by its value 66 at 0
+    q = 3.0 * np.abs(z)
+    f = np.zeros_like(q)
+    df = np.zeros_like(q)
+    for c, k in ((1.0, 3.0), (-6.0, 2.0), (15.0, 1.0)):
+        m = q < k
+        f = f + np.where(m, c * (k - q) ** 5, 0.0)
+        df = df + np.where(m, -5 * c * (k - q) ** 4, 0.0)
+    return f / 66.0, 3.0 * df / 66.0
+
+
+def _seed_cubic(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    # the seed's cubic spline without normalisation, q = 2z
+    q = 2.0 * np.abs(z)
+    inner = q <= 1.0
+    outer = (q > 1.0) & (q < 2.0)
+    f = np.where(inner, 1 - 1.5 * q**2 + 0.75 * q**3, 0.0)
+    f = np.where(outer, 0.25 * (2 - q) ** 3, f)
+    df = np.where(inner, -3 * q + 2.25 * q**2, 0.0)
+    df = np.where(outer, -0.75 * (2 - q) ** 2, df)
+    return f, 2.0 * df
+
+
+WINDOWS: dict[str, Radial] = {
+    "cubic_bspline": _cubic_bspline,
+    "quintic_bspline": _quintic_bspline,
+    "cubic_spline": _seed_cubic,
+}
+
+
+def window(name: str) -> Radial:
+    """RK window ``z -> (phi(z), dphi/dz(z))`` for z = r/a >= 0, zero for z >= 1."""
+    return WINDOWS[name]
+
+
+# ---- SPH kernels ---------------------------------------------------------------------------------
+
+_SPH_ALPHA = {
+    "cubic_spline": {1: 2 / 3, 2: 10 / (7 * np.pi), 3: 1 / np.pi},
+    "quintic_spline": {1: 1 / 120, 2: 7 / (478 * np.pi), 3: 1 / (120 * np.pi)},
+    "wendland_c2": {1: 5 / 8, 2: 7 / (4 * np.pi), 3: 21 / (16 * np.pi)},
+}
+_SPH_SUPPORT = {"cubic_spline": 2.0, "quintic_spline": 3.0, "wendland_c2": 2.0}
+SPH_KERNELS = tuple(_SPH_ALPHA)
+
+
+def sph_support(name: str) -> float:
+    """Support radius in units of h."""
+    return _SPH_SUPPORT[name]
+
+
+def _sph_shape(name: str, q: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    if name == "cubic_spline":
+        f, df = _seed_cubic(q / 2.0)
+        return f, df / 2.0
+    if name == "quintic_spline":
+        f, df = _quintic_bspline(q / 3.0)
+        return 66.0 * f, 66.0 * df / 3.0
+    if name == "wendland_c2":
+        t = np.clip(1.0 - q / 2.0, 0.0, None)
+        if dim == 1:
+            return t**3 * (1.5 * q + 1), -1.5 * t**2 * (1.5 * q + 1) + 1.5 * t**3
+        return t**4 * (2 * q + 1), -2 * t**3 * (2 * q + 1) + 2 * t**4
+    raise KeyError(name)
+
+
+def sph_kernel(name: str, r: np.ndarray, h: float | np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    """W(r, h) and dW/dr for an SPH kernel in ``dim`` dimensions (unit integral over R^dim)."""
+    h = np.asarray(h, float)
+    q = np.asarray(r, float) / h
+    f, df = _sph_shape(name, q, dim)
+    alpha = _SPH_ALPHA[name][dim] / h**dim
+    return alpha * f, alpha * df / h

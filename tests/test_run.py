@@ -1,0 +1,79 @@
+"""`meshverify run`: the result record's contract, atomic outputs, effects that ran, timings."""
+
+from __future__ import annotations
+
+import json
+
+import meshio
+import numpy as np
+import pytest
+
+from meshverify.context import PHASES
+
+CONTRACT = {"scene", "method", "n_nodes", "n_dof", "h", "errors", "quantities", "timings", "effects",
+            "status", "version"}
+
+
+def test_run_writes_result_and_fields(base_scene, write_scene, cli, tmp_path):
+    scene = {
+        "name": "poisson",
+        "problem": {"name": "poisson_sine"},
+        "nodes": {"kind": "grid", "spacing": 0.125},
+        "method": {"name": "fem", "element": "P1"},
+        "outputs": {"fields": ["u", "exact", "error", "grad"], "norms": ["l2", "h1", "energy", "max_abs"]},
+    }
+    out = tmp_path / "out"
+    code, stdout, _ = cli("run", write_scene(scene), "--out", out)
+    assert code == 0
+    assert "errors   l2" in stdout
+    record = json.loads((out / "result.json").read_text())
+    assert CONTRACT <= set(record)
+    assert record["status"] == "ok" and record["method"] == "fem"
+    assert record["n_nodes"] == 81 and record["n_dof"] == 81 and record["h"] == 0.125
+    assert set(record["errors"]) == {"l2", "h1", "energy", "max_abs"}
+    assert 1e-3 < record["errors"]["l2"] < 5e-2  # P1 at h = 1/8: a few percent at most, but not exact
+    assert set(PHASES) | {"total"} <= set(record["timings"])
+    assert record["timings"]["assemble"] > 0 and record["timings"]["solve"] > 0
+    assert record["timings"]["total"] >= sum(record["timings"][p] for p in PHASES) * 0.999
+    assert record["effects"] == []
+    mesh = meshio.read(out / "fields.vtu")
+    assert {"u", "u_exact", "u_error", "grad_u"} <= set(mesh.point_data)
+    # nodal error of P1 at the vertices is small against the field's size 1
+    assert np.max(np.abs(mesh.point_data["u_error"])) < 0.05
+    assert sorted(p.name for p in out.iterdir()) == ["fields.vtu", "result.json"]  # no temporary files
+
+
+def test_gravity_runs_only_when_declared(base_scene):
+    from meshverify.run import run_scene
+    from meshverify.scene import scene_from_dict
+
+    plain = run_scene(scene_from_dict(base_scene))
+    assert plain["effects"] == [] and "gravity" not in plain["timings"]
+    assert plain["quantities"]["tip_deflection"]["reference"] == pytest.approx(0.00890, rel=1e-3)
+
+    base_scene["effects"] = {"gravity": {"g": [0.0, -9.81]}}
+    base_scene["material"]["rho"] = 7.8e3
+    heavy = run_scene(scene_from_dict(base_scene))
+    assert heavy["status"] == "ok"
+    assert heavy["effects"] == ["gravity"] and heavy["timings"]["gravity"] > 0
+    assert heavy["errors"] == {} and any("gravity" in n for n in heavy["notes"])
+    # the beam's own weight: rho g A L = 7.8e3 * 9.81 * 576 adds to the 1000 N tip load, so the
+    # tip goes down further
+    assert heavy["n_dof"] == plain["n_dof"]
+
+
+def test_failed_solve_is_recorded_not_raised(base_scene, tmp_path):
+    from meshverify.run import run_scene
+    from meshverify.scene import scene_from_dict
+
+    base_scene["material"]["nu"] = 0.4999999999
+    base_scene["material"]["plane"] = "strain"
+    record = run_scene(scene_from_dict(base_scene), tmp_path / "o")
+    # near-incompressible P1 locks but must not produce NaNs: either a finite (locked) answer or a
+    # clear failure
+    assert record["status"] in ("ok", "failed")
+    if record["status"] == "ok":
+        assert np.isfinite(record["errors"]["l2"])
+    else:
+        assert record["error"]
+    assert (tmp_path / "o" / "result.json").exists()
