@@ -93,8 +93,8 @@ def test_missing_node_file(base_scene, write_scene, cli, tmp_path):
 
 
 def test_node_file_without_points(base_scene, write_scene, cli, tmp_path):
-    empty = tmp_path / "empty.vtu"
-    meshio.write(empty, meshio.Mesh(np.zeros((0, 3)), []))
+    empty = tmp_path / "empty.msh"
+    meshio.write(empty, meshio.Mesh(np.zeros((0, 3)), [("triangle", np.zeros((0, 3), int))]))
     base_scene["nodes"] = {"kind": "file", "file": str(empty)}
     code, _, err = cli("run", write_scene(base_scene), "--out", tmp_path / "out")
     assert code == 2

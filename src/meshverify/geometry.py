@@ -67,11 +67,16 @@ class Segment:
     def length(self) -> float:
         return float(np.hypot(self.p1[0] - self.p0[0], self.p1[1] - self.p0[1]))
 
-    def distance(self, x: np.ndarray) -> np.ndarray:
+    def parameter(self, x: np.ndarray) -> np.ndarray:
+        """Curve parameter t in [0, 1] of the closest point to each x (n, 2)."""
         p0, p1 = np.asarray(self.p0, float), np.asarray(self.p1, float)
         d = p1 - p0
-        t = np.clip(((x - p0) @ d) / (d @ d), 0.0, 1.0)
-        return np.linalg.norm(x - (p0 + t[:, None] * d), axis=1)
+        return np.clip(((x - p0) @ d) / (d @ d), 0.0, 1.0)
+
+    def distance(self, x: np.ndarray) -> np.ndarray:
+        p0, p1 = np.asarray(self.p0, float), np.asarray(self.p1, float)
+        t = self.parameter(x)
+        return np.linalg.norm(x - (p0 + t[:, None] * (p1 - p0)), axis=1)
 
 
 @dataclass(frozen=True)
@@ -98,6 +103,14 @@ class Arc:
     @property
     def length(self) -> float:
         return abs(self.theta1 - self.theta0) * self.radius
+
+    def parameter(self, x: np.ndarray) -> np.ndarray:
+        """Curve parameter t in [0, 1] of the angle of each x (n, 2) about the centre."""
+        rel = x - np.asarray(self.center, float)
+        th = np.arctan2(rel[:, 1], rel[:, 0])
+        lo = min(self.theta0, self.theta1)
+        th = lo + np.mod(th - lo + 1e-12, 2 * np.pi) - 1e-12
+        return np.clip((th - self.theta0) / (self.theta1 - self.theta0), 0.0, 1.0)
 
     def distance(self, x: np.ndarray) -> np.ndarray:
         c = np.asarray(self.center, float)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from importlib import import_module
 from importlib.metadata import entry_points
 from typing import TYPE_CHECKING, Any
 
@@ -41,6 +42,8 @@ class Method:
 
 
 _METHODS: dict[str, Method] = {}
+#: modules of the methods that ship with meshverify (each registers itself on import)
+_BUILTIN = ("meshverify.rk.method",)
 _loaded = False
 
 
@@ -54,6 +57,8 @@ def _load_entry_points() -> None:
     if _loaded:
         return
     _loaded = True
+    for module in _BUILTIN:
+        import_module(module)
     for ep in entry_points(group="meshverify.methods"):
         ep.load()()
 

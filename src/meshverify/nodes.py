@@ -58,19 +58,32 @@ class NodeSet:
         return voronoi_cells(self.points, self.domain)[1]
 
 
-def voronoi_cells(points: np.ndarray, domain: Domain) -> tuple[list, np.ndarray]:
-    """Voronoi cells of ``points`` clipped to the domain outline: (polygons, areas (n,))."""
-    shape = domain.shape
-    x0, y0, x1, y1 = shape.bounds
-    pad = 2.0 * max(x1 - x0, y1 - y0)
-    envelope = shapely.box(x0 - pad, y0 - pad, x1 + pad, y1 + pad)
-    mp = shapely.MultiPoint(points)
-    regions = shapely.get_parts(shapely.voronoi_polygons(mp, extend_to=envelope, ordered=True))
-    # GEOS returns self-touching rings for co-circular points (regular grids): repair those
-    bad = ~shapely.is_valid(regions)
-    regions[bad] = shapely.make_valid(regions[bad])
-    clipped = shapely.intersection(regions, shape)
-    return list(clipped), shapely.area(clipped)
+def voronoi_cells(points: np.ndarray, domain: Domain) -> tuple[np.ndarray, np.ndarray]:
+    """Voronoi cells of ``points`` (n, 2) clipped to the domain outline: (polygons (n,), areas (n,)).
+
+    Cells come from qhull (scipy.spatial.Voronoi, options Qbb Qc Qz, robust for the co-circular
+    points of regular grids), made finite by a far ring of ghost points, then intersected with
+    the domain (shapely). The cells tile the outline: their areas sum to its area.
+    """
+    from scipy.spatial import Voronoi
+
+    points = np.asarray(points, float)
+    x0, y0, x1, y1 = domain.shape.bounds
+    c = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    R = 10.0 * max(x1 - x0, y1 - y0)
+    ang = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    ghosts = c + R * np.column_stack([np.cos(ang), np.sin(ang)])
+    vor = Voronoi(np.vstack([points, ghosts]))
+    regions = [vor.regions[r] for r in vor.point_region[: len(points)]]
+    sizes = np.array([len(r) for r in regions])
+    flat = np.concatenate(regions)
+    if np.any(flat < 0) or np.any(sizes < 3):
+        raise ValueError("Voronoi cell construction failed (unbounded or degenerate cell)")
+    coords = vor.vertices[flat]
+    rings = shapely.linearrings(coords, indices=np.repeat(np.arange(len(points)), sizes))
+    cells = shapely.polygons(rings)
+    clipped = shapely.intersection(cells, domain.shape)
+    return clipped, shapely.area(clipped)
 
 
 def tag_boundary(points: np.ndarray, domain: Domain, tol: float) -> dict[str, np.ndarray]:
@@ -155,7 +168,7 @@ def _read_mesh_file(file: str | None) -> tuple[np.ndarray, tuple[str, np.ndarray
     except Exception as exc:  # meshio raises many kinds; the user needs the reason, not the type
         raise SceneError("nodes.file", file, "a mesh file meshio can read", f"cannot be read ({exc})") from None
     points = np.asarray(mesh.points, float)
-    if points.ndim != 2 or len(points) == 0:
+    if points.ndim != 2 or len(points) == 0 or points.shape[1] < 2:
         raise SceneError("nodes.file", file, "a mesh file with at least one point", "has no points")
     points = points[:, :2].copy()
     cells = None

@@ -95,7 +95,8 @@ class Scene:
     def to_dict(self) -> dict[str, Any]:
         d: dict[str, Any] = {
             "name": self.name,
-            "problem": {"name": self.problem.name, **_plain(self.problem.params)},
+            "problem": {"name": self.problem.name,
+                        **{k: v for k, v in _plain(self.problem.params).items() if v is not None}},
             "nodes": self.nodes.to_dict(),
             "method": {"name": self.method.name, **_plain(self.method.options)},
             "effects": _plain(self.effects),

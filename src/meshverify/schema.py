@@ -85,14 +85,14 @@ class Option:
                 for v in value:
                     if v not in self.choices:
                         raise SceneError(key, v, self.choices, "is not a known entry")
-            return list(value)
+            return self._checked(key, list(value))
         elif kind == "list[float]":
             ok = isinstance(value, list) and all(
                 isinstance(v, int | float) and not isinstance(v, bool) for v in value
             )
             if not ok:
                 raise SceneError(key, value, "a list of numbers", "is not a list of numbers")
-            return [float(v) for v in value]
+            return self._checked(key, [float(v) for v in value])
         elif kind == "table":
             if not isinstance(value, Mapping):
                 raise SceneError(key, value, "a table", "is not a table")
@@ -107,6 +107,9 @@ class Option:
             bad = value > self.high if self.high_inclusive else value >= self.high
             if bad:
                 raise SceneError(key, value, self.describe(), "is out of range")
+        return self._checked(key, value)
+
+    def _checked(self, key: str, value: Any) -> Any:
         if self.check is not None:
             msg = self.check(value)
             if msg:
@@ -120,6 +123,8 @@ def check_unknown_keys(table: Mapping[str, Any], known: Any, prefix: str) -> Non
     for key in table:
         if key not in known:
             close = difflib.get_close_matches(key, known, n=1)
+            if not close:  # one-letter keys (L, D, P) are never "close": try the first letter
+                close = [k for k in known if k[0].lower() == key[0].lower() and len(k) <= 2][:1]
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise SceneError(f"{prefix}{key}", table[key], known or "(no keys)", f"is an unknown key{hint}")
 

@@ -1,0 +1,289 @@
+"""Assembly, boundary conditions and the linear solve of the FEM reference.
+
+Weak forms (per unit thickness; thickness scales both sides and drops out):
+
+- Poisson, -lap u = f:  a(u, v) = int grad u . grad v dx,
+  l(v) = int f v dx + int_{Gamma_N} g v ds with the flux g = grad u . n.
+- Elasticity, -div sigma = b:  a(u, v) = int eps(v)^T D eps(u) dx with the Voigt strain
+  eps(u) = (du_x/dx, du_y/dy, du_x/dy + du_y/dx) and D = material.D() (3, 3) (plane stress or
+  plane strain is decided by the Material, never by skfem's lame_parameters),
+  l(v) = int b . v dx + int_{Gamma_N} t . v ds with the traction t = sigma n,
+  plus int rho g . v dx when the scene declares the gravity effect.
+
+Loads are evaluated at the quadrature points of the cell / facet bases: body_force(x) with x of
+shape (nel * nq, 2), traction value(x, normal) with facet points and outward normals
+(nf * nq, 2). Dirichlet data are interpolated at the DOF locations (vertices, mid-edge and centre
+nodes) of the facets on the part, for the listed components only (skfem numbers vector dofs
+interleaved: dof = 2 * scalar_dof + component), and eliminated with ``skfem.condense``.
+
+Linear solvers: "direct" = scipy SuperLU (``spsolve``); "amg" = pyamg smoothed aggregation
+(rigid-body modes as near-null space for elasticity) as preconditioner of CG, relative
+tolerance 1e-10; "auto" = direct below AUTO_DIRECT_LIMIT unknowns, else amg.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import scipy.sparse.linalg as spla
+from meshverify.errors import SceneError, SolveError
+from skfem import (
+    Basis,
+    BilinearForm,
+    ElementQuad1,
+    ElementQuad2,
+    ElementTriP1,
+    ElementTriP2,
+    ElementVector,
+    FacetBasis,
+    LinearForm,
+    Mesh,
+    asm,
+    condense,
+)
+from skfem import solve as skfem_solve
+
+from .mesh import mesh_from_nodes, part_facets
+from .solution import FemSolution
+
+if TYPE_CHECKING:
+    from meshverify.context import RunContext
+    from meshverify.problems import Problem
+
+__all__ = ["solve", "solve_on_mesh", "AUTO_DIRECT_LIMIT", "AMG_TOL", "scalar_element"]
+
+AUTO_DIRECT_LIMIT = 200_000
+AMG_TOL = 1e-10
+
+_ELEMENTS = {"P1": ElementTriP1, "P2": ElementTriP2, "Q1": ElementQuad1, "Q2": ElementQuad2}
+
+
+def scalar_element(name: str):
+    """The scalar skfem element of ``name`` in P1 | P2 | Q1 | Q2."""
+    return _ELEMENTS[name]()
+
+
+def _no_phase(_name: str) -> contextlib.AbstractContextManager:
+    return contextlib.nullcontext()
+
+
+# ---- weak forms ---------------------------------------------------------------------------
+@BilinearForm
+def _laplace(u, v, w):
+    return u.grad[0] * v.grad[0] + u.grad[1] * v.grad[1]
+
+
+def _elasticity_form(D: np.ndarray) -> BilinearForm:
+    """a(u, v) = eps(v)^T D eps(u) with the engineering-shear Voigt strain; D (3, 3)."""
+    D = np.asarray(D, float)
+    pairs = [(i, j, float(D[i, j])) for i in range(3) for j in range(3) if D[i, j] != 0.0]
+
+    def voigt(u):
+        g = u.grad  # (2, 2, nel, nq): g[i, j] = d u_i / d x_j
+        return (g[0, 0], g[1, 1], g[0, 1] + g[1, 0])
+
+    @BilinearForm
+    def form(u, v, w):
+        eu, ev = voigt(u), voigt(v)
+        return sum(d * eu[j] * ev[i] for i, j, d in pairs)
+
+    return form
+
+
+@LinearForm
+def _load_scalar(v, w):
+    return np.asarray(w["f"]) * v
+
+
+@LinearForm
+def _load_vector(v, w):
+    f = np.asarray(w["f"])
+    return f[0] * v[0] + f[1] * v[1]
+
+
+def _at_points(fun: Callable[..., np.ndarray], x: np.ndarray, *extra: np.ndarray) -> np.ndarray:
+    """Evaluate fun on quadrature points: x (2, ne, nq) -> values (ncomp, ne, nq)."""
+    shape = x.shape[1:]
+    flat = [a.reshape(2, -1).T for a in (x, *extra)]
+    vals = np.asarray(fun(*flat), float)
+    if vals.ndim == 1:
+        vals = vals[:, None]
+    return vals.T.reshape((vals.shape[1], *shape))
+
+
+def _load(basis, values: np.ndarray) -> np.ndarray:
+    """int values . v over the basis' cells / facets; values (ncomp, ne, nq)."""
+    if values.shape[0] == 1:
+        return asm(_load_scalar, basis, f=values[0])
+    return asm(_load_vector, basis, f=values)
+
+
+# ---- checks -------------------------------------------------------------------------------
+def _rigid_modes(doflocs: np.ndarray, comp: np.ndarray, ncomp: int) -> np.ndarray:
+    """Kernel of the unconstrained operator at the dofs, (N, nmodes): constants (Poisson) or the
+    2 translations and the rotation (-y, x) (elasticity)."""
+    if ncomp == 1:
+        return np.ones((len(comp), 1))
+    x, y = doflocs
+    return np.column_stack([comp == 0, comp == 1, np.where(comp == 0, -y, x)]).astype(float)
+
+
+def _check_supported(problem: Problem, dirichlet: list) -> None:
+    if problem.free_floating or not dirichlet:
+        raise SolveError(
+            f"fem: problem {problem.name!r} has no Dirichlet condition, so the stiffness matrix is singular "
+            "(rigid-body / constant modes); a static solve is impossible - use `meshverify modes` for it"
+        )
+
+
+# ---- solvers ------------------------------------------------------------------------------
+def _direct(A, b, **_):
+    return spla.spsolve(A.tocsc(), b, permc_spec="MMD_AT_PLUS_A")
+
+
+def _amg_solver(B: np.ndarray, info: dict[str, Any]):
+    import pyamg
+
+    def solver(A, b, **_):
+        A = A.tocsr()
+        ml = pyamg.smoothed_aggregation_solver(A, B=B, symmetry="hermitian", max_coarse=500)
+        residuals: list[float] = []
+        x = ml.solve(b, tol=AMG_TOL, accel="cg", maxiter=500, residuals=residuals)
+        rel = float(np.linalg.norm(b - A @ x) / max(np.linalg.norm(b), 1e-300))
+        info.update(amg_iterations=len(residuals) - 1, amg_relative_residual=rel, amg_levels=len(ml.levels))
+        if not np.isfinite(rel) or rel > 1e-6:
+            raise SolveError(f"fem: AMG-CG did not converge (relative residual {rel:.2e} after "
+                             f"{len(residuals) - 1} iterations); try method.solver = \"direct\"")
+        return x
+
+    return solver
+
+
+# ---- main entry points --------------------------------------------------------------------
+def solve_on_mesh(
+    problem: Problem,
+    mesh: Mesh,
+    element: str,
+    solver: str = "auto",
+    intorder: int = 0,
+    *,
+    phase: Callable[[str], contextlib.AbstractContextManager] = _no_phase,
+    gravity: Callable[[], contextlib.AbstractContextManager] | None = None,
+    spacing: float | None = None,
+) -> FemSolution:
+    """Assemble and solve ``problem`` on a ready skfem ``mesh`` with ``element`` (P1|P2|Q1|Q2).
+
+    ``solver`` in auto | direct | amg; ``intorder`` 0 = skfem's default (2 x element degree),
+    else the polynomial degree the cell and facet quadratures integrate exactly. ``phase(name)``
+    times "shape", "assemble", "solve", "post"; ``gravity()`` (a context manager yielding the
+    effect's parameters {"g": [gx, gy]}) adds rho g to the body force. ``spacing`` is the
+    nominal h used for boundary tolerances. Returns the FemSolution.
+    """
+    ncomp = problem.n_components
+    bcs = problem.boundary_conditions()
+    dirichlet = [bc for bc in bcs if bc.kind == "dirichlet"]
+    _check_supported(problem, dirichlet)
+    qorder = intorder or None
+    with phase("shape"):
+        selem = scalar_element(element)
+        elem = selem if ncomp == 1 else ElementVector(selem)
+        basis = Basis(mesh, elem, intorder=qorder)
+        comp = np.zeros(basis.N, dtype=np.int64)
+        for c, idx in enumerate(basis.split_indices() if ncomp > 1 else [np.arange(basis.N)]):
+            comp[idx] = c
+        facets = {bc.part: part_facets(mesh, problem.domain, bc.part, spacing) for bc in bcs}
+        missing = [p for p, f in facets.items() if not len(f)]
+        if missing:
+            raise SolveError(f"fem: no mesh facets found on boundary part(s) {missing}; the nodes do not "
+                             "resolve these parts")
+        fbases = {bc.part: FacetBasis(mesh, elem, facets=facets[bc.part], intorder=qorder)
+                  for bc in bcs if bc.kind == "neumann"}
+    with phase("assemble"):
+        if problem.kind == "poisson":
+            K = asm(_laplace, basis)
+        else:
+            K = asm(_elasticity_form(problem.material.D()), basis)
+        xq = np.asarray(basis.global_coordinates())  # (2, nel, nq)
+        F = _load(basis, _at_points(problem.body_force, xq))
+        for bc in bcs:
+            if bc.kind == "neumann":
+                fb = fbases[bc.part]
+                F = F + _load(fb, _at_points(bc.value, np.asarray(fb.global_coordinates()), np.asarray(fb.normals)))
+        if gravity is not None:
+            with gravity() as params:
+                if problem.kind != "elasticity":
+                    raise SceneError("effects.gravity", dict(params), "elasticity problems",
+                                     f"needs a displacement field; problem {problem.name!r} is scalar")
+                g = np.asarray(params.get("g", [0.0, -9.81]), float)
+                rho = problem.material.rho
+                F = F + _load(basis, np.broadcast_to((rho * g)[:, None, None], (2, *xq.shape[1:])))
+        # Dirichlet: interpolate the data at the dofs of the part's facets, fixed components only
+        u = np.zeros(basis.N)
+        fixed = np.zeros(basis.N, bool)
+        for bc in dirichlet:
+            d = basis.get_dofs(facets[bc.part]).flatten()
+            if bc.components is not None:
+                d = d[np.isin(comp[d], bc.components)]
+            vals = np.asarray(bc.value(basis.doflocs[:, d].T), float).reshape(len(d), ncomp)
+            u[d] = vals[np.arange(len(d)), comp[d]]
+            fixed[d] = True
+        D = np.flatnonzero(fixed)
+        modes = _rigid_modes(basis.doflocs, comp, ncomp)
+        if np.linalg.matrix_rank(modes[D], tol=1e-8 * max(1.0, float(np.abs(modes[D]).max()))) < modes.shape[1]:
+            raise SolveError(
+                f"fem: the Dirichlet conditions of problem {problem.name!r} do not remove every rigid-body "
+                "mode (the constrained system is singular); use `meshverify modes` to inspect it"
+            )
+    info: dict[str, Any] = {"element": element, "n_free": int(basis.N - len(D)), "n_fixed": int(len(D)),
+                            "n_elements": int(mesh.t.shape[1]), "mesh": type(mesh).__name__}
+    with phase("solve"):
+        use = solver
+        if solver == "auto":
+            use = "direct" if basis.N - len(D) < AUTO_DIRECT_LIMIT else "amg"
+        info["solver"] = use
+        A, b, x, I = condense(K, F, x=u, D=D)
+        lin = _direct if use == "direct" else _amg_solver(modes[I], info)
+        uh = skfem_solve(A, b, x=x, I=I, solver=lin)
+        if not np.all(np.isfinite(uh)):
+            raise SolveError("fem: the linear solve returned non-finite values (singular system)")
+    with phase("post"):
+        return FemSolution(mesh, selem, uh, ncomp, element, info)
+
+
+def solve(ctx: RunContext) -> FemSolution:
+    """The "fem" method: mesh from ``ctx.nodes`` (rules in fem_reference.mesh), assemble, solve.
+
+    Options (``ctx.options``): element (P1|P2|Q1|Q2), solver (auto|direct|amg), intorder (0 =
+    default). The gravity effect runs only when the scene declares it.
+    """
+    opts = ctx.options
+    element = opts.get("element", "P1")
+    problem = ctx.problem
+    if problem.free_floating:
+        _check_supported(problem, [])
+    with ctx.phase("nodes"):
+        nodes = ctx.nodes
+        if nodes is None:
+            raise SolveError("fem: the run has no node set to build the mesh from")
+        mesh, notes = mesh_from_nodes(nodes, problem.domain, element)
+    ctx.notes.extend(notes)
+    gravity = (lambda: ctx.effect("gravity")) if "gravity" in ctx.scene.effects else None
+    sol = solve_on_mesh(problem, mesh, element, opts.get("solver", "auto"), int(opts.get("intorder", 0)),
+                        phase=ctx.phase, gravity=gravity, spacing=nodes.spacing)
+    ctx.notes.append(f"fem: {element} on {sol.info['n_elements']} elements, {sol.n_dof} dofs, "
+                     f"{sol.info['solver']} solver")
+    return sol
+
+
+@contextlib.contextmanager
+def _timer(store: dict[str, float], name: str) -> Iterator[None]:
+    import time
+
+    t0 = time.perf_counter()
+    try:
+        yield
+    finally:
+        store[name] = store.get(name, 0.0) + time.perf_counter() - t0

@@ -1,0 +1,88 @@
+"""Gauss integration on background cells (Dolbow & Belytschko 1999).
+
+Cells are a regular grid over the domain's bounding box (cell size = nodal spacing unless
+``cells`` per direction is given), shifted by ``offset`` cell sizes against the nodes; each cell
+fully inside the domain gets an order x order Gauss rule, each cell cut by the boundary is
+clipped to the domain (shapely), split into triangles and given a collapsed Gauss rule of the
+same degree. Boundary integrals use ``order`` Gauss points on sub-segments of the exact curves.
+Circular supports never align with cells, so the rule is not exact for RK shape functions; the
+linear patch test fails by a small amount that shrinks with the order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import shapely
+
+from ..geometry import Domain, _triangle_rule, gauss_legendre_01
+from ..nodes import NodeSet
+from ..rk.shape import RKShape
+from .rule import BoundaryOperators, IntegrationRule, Operators
+
+__all__ = ["gauss_points", "gauss_rule"]
+
+
+def gauss_points(
+    domain: Domain, cell_size: tuple[float, float], order: int, offset: float = 0.0
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Points (q, 2), weights (q,) and the number of cells of the clipped background grid."""
+    x0, y0, x1, y1 = domain.bbox
+    hx, hy = cell_size
+    ox, oy = (offset % 1.0) * hx, (offset % 1.0) * hy
+    gx = x0 - (hx - ox if ox > 0 else 0.0) + hx * np.arange(int(np.ceil((x1 - x0) / hx - 1e-9)) + 2)
+    gy = y0 - (hy - oy if oy > 0 else 0.0) + hy * np.arange(int(np.ceil((y1 - y0) / hy - 1e-9)) + 2)
+    gx, gy = gx[gx < x1 - 1e-12 * hx], gy[gy < y1 - 1e-12 * hy]
+    X, Y = np.meshgrid(gx, gy, indexing="ij")
+    lo = np.column_stack([X.ravel(), Y.ravel()])
+    boxes = shapely.box(lo[:, 0], lo[:, 1], lo[:, 0] + hx, lo[:, 1] + hy)
+    shape = domain.shape
+    shapely.prepare(shape)
+    inside = shapely.contains(shape, boxes)
+    g, gw = gauss_legendre_01(order)
+    S, T = np.meshgrid(g, g, indexing="ij")
+    W = np.outer(gw, gw).ravel() * hx * hy
+    full = lo[inside]
+    pts = [(full[:, None, :] + np.column_stack([S.ravel() * hx, T.ravel() * hy])[None]).reshape(-1, 2)]
+    wts = [np.tile(W, len(full))]
+    cut = boxes[~inside]
+    cut = cut[shapely.intersects(shape, cut)]
+    clipped = shapely.intersection(cut, shape)
+    clipped = clipped[shapely.area(clipped) > 1e-14 * hx * hy]
+    tris = shapely.get_parts(shapely.get_parts(shapely.constrained_delaunay_triangles(clipped)))
+    tris = tris[shapely.area(tris) > 0]
+    if len(tris):
+        c = shapely.get_coordinates(shapely.get_exterior_ring(tris)).reshape(len(tris), 4, 2)[:, :3]
+        xi, eta, w = _triangle_rule(order)
+        e1, e2 = c[:, 1] - c[:, 0], c[:, 2] - c[:, 0]
+        det = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        pts.append((c[:, None, 0] + xi[None, :, None] * e1[:, None] + eta[None, :, None] * e2[:, None]).reshape(-1, 2))
+        wts.append((det[:, None] * w[None]).ravel())
+    return np.vstack(pts), np.concatenate(wts), int(inside.sum() + len(clipped))
+
+
+def gauss_rule(
+    domain: Domain,
+    nodes: NodeSet,
+    shape_fn: Callable[[np.ndarray, bool], RKShape],
+    order: int = 4,
+    cells: int | None = None,
+    offset: float = 0.0,
+) -> IntegrationRule:
+    x0, y0, x1, y1 = domain.bbox
+    if cells:
+        size = ((x1 - x0) / cells, (y1 - y0) / cells)
+    else:
+        size = (nodes.spacing, nodes.spacing)
+    pts, wts, n_cells = gauss_points(domain, size, order, offset)
+    sh = shape_fn(pts, True)
+    Bx, By = sh.gradient_matrices()
+    dom = Operators(pts, wts, sh.matrix(), Bx, By)
+    boundary = {}
+    for name in domain.parts:
+        bp, bn, bw = domain.boundary_quadrature(name, min(size), order)
+        bs = shape_fn(bp, True)
+        bx, by = bs.gradient_matrices()
+        boundary[name] = BoundaryOperators(bp, bw, bs.matrix(), bx, by, bn)
+    return IntegrationRule(dom, boundary, {"cells": n_cells, "points": len(pts), "order": order})

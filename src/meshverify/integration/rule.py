@@ -1,0 +1,42 @@
+"""What every integration scheme hands to the assembly: operators at integration points.
+
+A scheme turns (domain, nodes, shape functions) into
+- a domain rule: weights w_q (q,), value operator Phi (q, n) for loads, gradient operators
+  Bx, By (q, n) (exact RK derivatives for Gauss and DNI, smoothed ones for SCNI);
+- one boundary rule per part: points (b, 2), outward normals (b, 2), weights (b,), Phi (b, n)
+  and the gradient operators Bx, By (b, n) used for the traction sigma(u).n in Nitsche terms.
+Stiffness, loads and Nitsche terms are then assembled the same way for every scheme, by sparse
+products (K = sum_q w_q B_q^T D B_q), so the schemes differ only in where and how they sample.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+__all__ = ["Operators", "BoundaryOperators", "IntegrationRule"]
+
+
+@dataclass(frozen=True)
+class Operators:
+    points: np.ndarray
+    weights: np.ndarray
+    Phi: sp.csr_matrix
+    Bx: sp.csr_matrix
+    By: sp.csr_matrix
+
+
+@dataclass(frozen=True)
+class BoundaryOperators(Operators):
+    normals: np.ndarray
+
+
+@dataclass(frozen=True)
+class IntegrationRule:
+    """Domain operators, boundary operators by part name, and timings of the scheme's phases."""
+
+    domain: Operators
+    boundary: dict[str, BoundaryOperators]
+    info: dict

@@ -1,0 +1,224 @@
+"""RKPM statics: Poisson and plane elasticity with Gauss, DNI or SCNI integration.
+
+Weak form (elasticity; Poisson is the scalar analogue with D = I):
+a(u, v) = int eps(v) : D eps(u) dOmega,  l(v) = int v.b dOmega + int_{Gamma_N} v.t dGamma,
+with essential conditions by Nitsche's method (default; Nitsche 1971, Fernandez-Mendez & Huerta
+2004) on each Dirichlet part Gamma_D, for each fixed component c:
+
+a(u, v) - int (v_c t_c(u) + u_c t_c(v)) + beta int u_c v_c  =  l(v) - int g_c t_c(v) + beta int g_c v_c,
+
+t(u) = sigma(u) n, beta = beta0 E / h; or by a penalty (only the beta terms). The integration
+scheme (``integration``) gives the operators at its points (integration.rule); the assembly here
+is the same for all schemes: K = sum_ab D_ab E_a^T W E_b by sparse products.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from ..context import RunContext
+from ..errors import SolveError
+from ..integration.dni import dni_rule
+from ..integration.gauss import gauss_rule
+from ..integration.rule import IntegrationRule, Operators
+from ..integration.scni import scni_rule
+from ..kernels import WINDOWS
+from ..methods import Method, register_method
+from ..schema import Option
+from ..solution import Solution
+from .shape import rk_shape_functions
+
+__all__ = ["RKSolution", "solve", "assemble", "INTEGRATIONS"]
+
+INTEGRATIONS = ("gauss", "dni", "scni")
+
+
+class RKSolution(Solution):
+    """u_h(x) = sum_I phi_I(x) d_I with the RK shape functions of the run."""
+
+    method = "rkpm"
+
+    def __init__(self, nodes: np.ndarray, coeffs: np.ndarray, shape_fn, domain, chunk: int = 50_000):
+        self._nodes, self._coeffs, self._shape_fn, self._domain = nodes, coeffs, shape_fn, domain
+        self.n_components = coeffs.shape[1]
+        self._chunk = chunk
+
+    @property
+    def nodes(self) -> np.ndarray:
+        return self._nodes
+
+    @property
+    def values(self) -> np.ndarray:
+        """Nodal coefficients d_I (not nodal values: RK shape functions do not interpolate)."""
+        return self._coeffs
+
+    def evaluate(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, float)
+        out = [self._shape_fn(x[i:i + self._chunk], False).matrix() @ self._coeffs
+               for i in range(0, len(x), self._chunk)]
+        return np.vstack(out) if out else np.zeros((0, self.n_components))
+
+    def gradient(self, x: np.ndarray) -> np.ndarray:
+        x = np.asarray(x, float)
+        out = []
+        for i in range(0, len(x), self._chunk):
+            Dx, Dy = self._shape_fn(x[i:i + self._chunk], True).gradient_matrices()
+            out.append(np.stack([Dx @ self._coeffs, Dy @ self._coeffs], axis=2))
+        return np.concatenate(out) if out else np.zeros((0, self.n_components, 2))
+
+    def visualisation(self):
+        from scipy.spatial import Delaunay
+
+        tri = Delaunay(self._nodes).simplices
+        centroids = self._nodes[tri].mean(axis=1)
+        tri = tri[self._domain.contains(centroids, tol=1e-9)]
+        return self._nodes, [("triangle", tri)]
+
+
+def _voigt_operators(ops, ncomp: int) -> list[sp.csr_matrix]:
+    """Strain operators: Poisson [Bx, By] (q, n); elasticity [eps_xx, eps_yy, gamma_xy] (q, 2n)."""
+    if ncomp == 1:
+        return [ops.Bx, ops.By]
+    Z = sp.csr_matrix(ops.Bx.shape)
+    return [sp.hstack([ops.Bx, Z]).tocsr(), sp.hstack([Z, ops.By]).tocsr(), sp.hstack([ops.By, ops.Bx]).tocsr()]
+
+
+def _value_operators(Phi: sp.csr_matrix, ncomp: int) -> list[sp.csr_matrix]:
+    if ncomp == 1:
+        return [Phi]
+    Z = sp.csr_matrix(Phi.shape)
+    return [sp.hstack([Phi, Z]).tocsr(), sp.hstack([Z, Phi]).tocsr()]
+
+
+def _D(problem) -> np.ndarray:
+    return np.eye(2) if problem.kind == "poisson" else problem.material.D()
+
+
+def _traction_operators(bops, problem) -> list[sp.csr_matrix]:
+    """t_c(u) = (sigma(u) n)_c at boundary points, as operators (b, ndof) per component."""
+    nx, ny = sp.diags(bops.normals[:, 0]), sp.diags(bops.normals[:, 1])
+    E = _voigt_operators(bops, problem.n_components)
+    D = _D(problem)
+    S = [sum(D[a, b] * E[b] for b in range(len(E)) if D[a, b] != 0) for a in range(len(E))]
+    if problem.n_components == 1:
+        return [nx @ S[0] + ny @ S[1]]
+    return [nx @ S[0] + ny @ S[2], nx @ S[2] + ny @ S[1]]
+
+
+def assemble(rule: IntegrationRule, problem, bc: str = "nitsche", beta0: float = 100.0,
+             h: float = 1.0) -> tuple[sp.csr_matrix, np.ndarray]:
+    """Stiffness (ndof, ndof) and load (ndof,) with blocked dofs [u_x(n), u_y(n)]."""
+    ops: Operators = rule.domain
+    ncomp = problem.n_components
+    W = sp.diags(ops.weights)
+    E = _voigt_operators(ops, ncomp)
+    D = _D(problem)
+    K = sum(D[a, b] * (E[a].T @ W @ E[b]) for a in range(len(E)) for b in range(len(E)) if D[a, b] != 0)
+    U = _value_operators(ops.Phi, ncomp)
+    bf = problem.body_force(ops.points)
+    f = sum(U[c].T @ (ops.weights * bf[:, c]) for c in range(ncomp))
+    stiff = 1.0 if problem.kind == "poisson" else problem.material.E
+    beta = beta0 * stiff / h
+    for cond in problem.boundary_conditions():
+        bops = rule.boundary[cond.part]
+        if len(bops.weights) == 0:
+            continue
+        Wb = sp.diags(bops.weights)
+        Ub = _value_operators(bops.Phi, ncomp)
+        if cond.kind == "neumann":
+            t = cond.value(bops.points, bops.normals)
+            f = f + sum(Ub[c].T @ (bops.weights * t[:, c]) for c in range(ncomp))
+            continue
+        g = cond.value(bops.points)
+        comps = cond.components if cond.components is not None else tuple(range(ncomp))
+        T = _traction_operators(bops, problem) if bc == "nitsche" else None
+        for c in comps:
+            K = K + beta * (Ub[c].T @ Wb @ Ub[c])
+            f = f + beta * (Ub[c].T @ (bops.weights * g[:, c]))
+            if bc == "nitsche":
+                cross = Ub[c].T @ Wb @ T[c]
+                K = K - cross - cross.T
+                f = f - T[c].T @ (bops.weights * g[:, c])
+    return sp.csr_matrix(K), np.asarray(f).ravel()
+
+
+def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
+    n = K.shape[0]
+    if solver == "amg" or (solver == "auto" and n > 200_000):
+        import pyamg
+
+        ml = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500)
+        residuals: list[float] = []
+        x = ml.solve(f, tol=1e-10, accel="cg", maxiter=500, residuals=residuals)
+        if residuals[-1] > 1e-8 * max(residuals[0], 1e-300):
+            raise SolveError(f"AMG-CG did not converge: relative residual {residuals[-1] / residuals[0]:.2e} "
+                             f"after {len(residuals)} iterations (try method.solver = 'direct')")
+        return x
+    lu = spla.splu(K.tocsc())
+    return lu.solve(f)
+
+
+def solve(ctx: RunContext) -> RKSolution:
+    opts = ctx.options
+    problem, nodes = ctx.problem, ctx.nodes
+    h = nodes.spacing
+    if opts["support_kind"] == "nodal":
+        radius = opts["support"] * np.sqrt(nodes.volumes)
+    else:
+        radius = np.full(len(nodes), opts["support"] * h)
+    order, window_name = opts["basis"], opts["window"]
+
+    def shape_fn(x, derivatives):
+        return rk_shape_functions(x, nodes.points, radius, order, window_name, derivatives, scale=h)
+
+    with ctx.phase("shape"):
+        integration = opts["integration"]
+        if integration == "gauss":
+            rule = gauss_rule(problem.domain, nodes, shape_fn, opts["order"], opts["cells"] or None,
+                              opts["offset"])
+        elif integration == "dni":
+            rule = dni_rule(problem.domain, nodes, shape_fn)
+        else:
+            rule = scni_rule(problem.domain, nodes, shape_fn, n_edge=order + 1)
+    with ctx.phase("assemble"):
+        K, f = assemble(rule, problem, opts["bc"], opts["beta"], h)
+        if "gravity" in ctx.scene.effects:
+            with ctx.effect("gravity") as params:
+                rho_g = problem.material.rho * np.asarray(params["g"])
+                U = _value_operators(rule.domain.Phi, 2)
+                f = f + sum(U[c].T @ (rule.domain.weights * rho_g[c]) for c in range(2))
+    with ctx.phase("solve"):
+        d = _solve_linear(K, f, opts["solver"])
+    coeffs = d.reshape(problem.n_components, -1).T.copy()
+    ctx.notes.append(f"integration {integration}: {rule.info}")
+    return RKSolution(nodes.points, coeffs, shape_fn, problem.domain)
+
+
+OPTIONS = {
+    "basis": Option("int", 1, "polynomial order of the reproducing basis", choices=(1, 2)),
+    "support": Option("float", 2.0, "normalised support a/h", low=0.0),
+    "support_kind": Option("str", "uniform", "a = support * h (uniform) or * sqrt(V_I) (nodal)",
+                           choices=("uniform", "nodal")),
+    "window": Option("str", "cubic_bspline", "window function", choices=tuple(WINDOWS)),
+    "integration": Option("str", "scni", "integration of the weak form", choices=INTEGRATIONS),
+    "order": Option("int", 4, "Gauss points per direction per cell (gauss)", low=0),
+    "cells": Option("int", 0, "background cells per direction (gauss; 0: cell size = spacing)", low=0,
+                    low_inclusive=True),
+    "offset": Option("float", 0.0, "shift of the background cells in cell sizes (gauss)", low=0.0,
+                     low_inclusive=True, high=1.0),
+    "bc": Option("str", "nitsche", "essential boundary conditions", choices=("nitsche", "penalty")),
+    "beta": Option("float", 100.0, "Nitsche/penalty parameter beta0 (beta = beta0 E / h)", low=0.0),
+    "solver": Option("str", "auto", "linear solver (auto: direct up to 2e5 dofs, else AMG-CG)",
+                     choices=("auto", "direct", "amg")),
+}
+
+register_method(Method(
+    name="rkpm",
+    solve=solve,
+    options=OPTIONS,
+    effects=frozenset({"gravity"}),
+    description="reproducing kernel particle method (Gauss, DNI or SCNI integration, Nitsche BCs)",
+    order=lambda o: int(o["basis"]),
+))
