@@ -112,8 +112,8 @@ def make_nodes(
 
     grid: the mapped grid. perturbed: interior grid nodes moved by a uniform random offset of at
     most ``jitter * spacing`` per coordinate (seeded), boundary nodes kept. random: as many
-    interior points as the grid has, uniform in the domain (seeded, rejection-sampled and kept
-    at least spacing/4 from the boundary), plus the grid's boundary nodes. file: the points of a
+    interior points as the grid has, uniformly random but no two closer than spacing/2 (seeded
+    dart throwing), at least spacing/4 from the boundary, plus the grid's boundary nodes. file: the points of a
     mesh file read with meshio (z dropped).
     """
     tol = 1e-9 * spacing
@@ -130,7 +130,7 @@ def make_nodes(
                 cells = ("quad", quads)
         elif kind == "random":
             n_inner = int((~on_bnd).sum())
-            inner = _random_interior(domain, n_inner, spacing, rng)
+            inner = _random_interior(domain, n_inner, spacing, rng, fixed=points[on_bnd])
             points = np.vstack([points[on_bnd], inner])
         elif quads is not None:
             cells = ("quad", quads)
@@ -142,19 +142,40 @@ def make_nodes(
     return NodeSet(points, kind, float(spacing), domain, tag_boundary(points, domain, tol), cells)
 
 
-def _random_interior(domain: Domain, n: int, spacing: float, rng: np.random.Generator) -> np.ndarray:
+def _random_interior(
+    domain: Domain, n: int, spacing: float, rng: np.random.Generator, fixed: np.ndarray | None = None,
+    min_dist: float = 0.5,
+) -> np.ndarray:
+    """n random points in the domain, no two closer than ``min_dist * spacing`` (nor to the
+    ``fixed`` points), and at least spacing/4 from the boundary.
+
+    Random sequential dart throwing, batched: each round draws candidates, drops those too close
+    to accepted points (KD-tree), and of two close candidates in a round keeps the first.
+    """
+    from scipy.spatial import cKDTree
+
     x0, y0, x1, y1 = domain.bbox
-    out: list[np.ndarray] = []
-    count = 0
-    while count < n:
-        cand = rng.uniform([x0, y0], [x1, y1], size=(2 * n + 16, 2))
-        keep = shapely.contains_xy(domain.shape, cand[:, 0], cand[:, 1])
-        cand = cand[keep]
+    r = min_dist * spacing
+    accepted = np.zeros((0, 2)) if fixed is None else np.asarray(fixed, float)
+    n_fixed = len(accepted)
+    for _ in range(200):
+        need = n - (len(accepted) - n_fixed)
+        if need <= 0:
+            break
+        cand = rng.uniform([x0, y0], [x1, y1], size=(2 * need + 16, 2))
+        cand = cand[shapely.contains_xy(domain.shape, cand[:, 0], cand[:, 1])]
         dist = np.min(np.column_stack([domain.part_distance(p, cand) for p in domain.parts]), axis=1)
         cand = cand[dist > 0.25 * spacing]
-        out.append(cand)
-        count += len(cand)
-    return np.vstack(out)[:n]
+        if len(accepted):
+            d, _ = cKDTree(accepted).query(cand, k=1)
+            cand = cand[d >= r]
+        pairs = cKDTree(cand).query_pairs(r, output_type="ndarray")
+        keep = np.ones(len(cand), bool)
+        keep[pairs.max(axis=1) if len(pairs) else []] = False
+        accepted = np.vstack([accepted, cand[keep][:need]])
+    else:
+        raise ValueError(f"could not place {n} random nodes {r:g} apart")
+    return accepted[n_fixed:]
 
 
 def _read_mesh_file(file: str | None) -> tuple[np.ndarray, tuple[str, np.ndarray] | None]:
