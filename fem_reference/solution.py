@@ -6,7 +6,7 @@ isoparametric MeshTri2 / MeshQuad2) and phi_i the reference Lagrange basis of th
 grad u_h(x) = sum_i U_{e,i} DF_e^{-T} grad_X phi_i.
 
 Point location is batched (no loop over points or elements): a KD-tree on the element centroids
-proposes k candidate elements per point; for candidate rank r = 0, 1, ... the reference
+proposes candidate elements per point (3, then 12, then 48 for the few not yet found); for candidate rank r = 0, 1, ... the reference
 coordinates X = F_e^{-1}(x) of all still unlocated points are computed at once (Newton on the
 element map, one step for affine maps) and a point is located when X lies in the reference
 element (tolerance 1e-10). Points found in no candidate (on or slightly outside a curved
@@ -35,8 +35,8 @@ __all__ = ["FemSolution"]
 CHUNK = 100_000
 #: tolerance of the inside test in reference coordinates
 INSIDE_TOL = 1e-10
-#: candidates per point in the first and second search round
-K_FIRST, K_SECOND = 8, 48
+#: candidates per point in the successive search rounds (most points are found in the first)
+K_ROUNDS = (3, 12, 48)
 
 
 class FemSolution(Solution):
@@ -95,28 +95,32 @@ class FemSolution(Solution):
     def evaluate(self, x: np.ndarray) -> np.ndarray:
         """u_h at arbitrary points x (m, 2) -> (m, ncomp)."""
         x = np.asarray(x, float).reshape(-1, 2)
-        out = np.empty((len(x), self.n_components))
+        t_all, X_all = self._locate(x)
+        out = np.empty((self.n_components, len(x)))
         for s in range(0, len(x), CHUNK):  # loop over batches of 1e5 points, not over points
-            xs = x[s:s + CHUNK]
-            t, X = self._locate(xs)
-            phi = np.stack([self.element.lbasis(X, i)[0] for i in range(self._edofs.shape[0])])  # (nloc, m)
-            U = self._u[:, self._edofs[:, t]]  # (ncomp, nloc, m)
-            out[s:s + CHUNK] = np.einsum("cim,im->mc", U, phi)
-        return out
+            t, X = t_all[s:s + CHUNK], X_all[:, s:s + CHUNK]
+            acc = np.zeros((self.n_components, len(t)))
+            for i in range(self._edofs.shape[0]):  # loop over the <= 9 local basis functions
+                acc += self._u[:, self._edofs[i, t]] * self.element.lbasis(X, i)[0]
+            out[:, s:s + CHUNK] = acc
+        return out.T.copy()
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
-        """grad u_h at arbitrary points x (m, 2) -> (m, ncomp, 2), [:, i, j] = d u_i / d x_j."""
+        """grad u_h at arbitrary points x (m, 2) -> (m, ncomp, 2), [:, i, j] = d u_i / d x_j.
+
+        grad u_h = sum_i U_i DF^{-T} grad_X phi_i, i.e. d u / d x_j = sum_b (d u / d X_b) (DF^{-1})_{bj}.
+        """
         x = np.asarray(x, float).reshape(-1, 2)
+        t_all, X_all = self._locate(x)
         out = np.empty((len(x), self.n_components, 2))
         for s in range(0, len(x), CHUNK):
-            xs = x[s:s + CHUNK]
-            t, X = self._locate(xs)
+            t, X = t_all[s:s + CHUNK], X_all[:, s:s + CHUNK]
             _, J = self._map(X, t)
             invJ = _inv2(J)  # (2, 2, m): invJ[b, j] = dX_b / dx_j
-            dphi = np.stack([self.element.lbasis(X, i)[1] for i in range(self._edofs.shape[0])])  # (nloc, 2, m)
-            gphi = np.einsum("ibm,bjm->ijm", dphi, invJ)
-            U = self._u[:, self._edofs[:, t]]
-            out[s:s + CHUNK] = np.einsum("cim,ijm->mcj", U, gphi)
+            dU = np.zeros((self.n_components, 2, len(t)))  # d u_c / d X_b
+            for i in range(self._edofs.shape[0]):
+                dU += self._u[:, self._edofs[i, t]][:, None, :] * self.element.lbasis(X, i)[1][None, :, :]
+            out[s:s + CHUNK] = np.einsum("cbm,bjm->mcj", dU, invJ)
         return out
 
     def visualisation(self) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
@@ -126,34 +130,44 @@ class FemSolution(Solution):
     # ---- geometry -----------------------------------------------------------------------
     def _map(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """x = F_t(X) (2, m) and DF (2, 2, m), DF[a, b] = d x_a / d X_b, for X (2, m), t (m,)."""
-        xg = self._xg[:, :, t]  # (2, ngeo, m)
-        phis = [self._geo.lbasis(X, g) for g in range(xg.shape[1])]
-        phi = np.stack([p[0] for p in phis])  # (ngeo, m)
-        dphi = np.stack([p[1] for p in phis])  # (ngeo, 2, m)
-        return np.einsum("agm,gm->am", xg, phi), np.einsum("agm,gbm->abm", xg, dphi)
+        F = np.zeros((2, X.shape[1]))
+        J = np.zeros((2, 2, X.shape[1]))
+        for g in range(self._xg.shape[1]):  # loop over the <= 9 geometry nodes of an element
+            phi, dphi = self._geo.lbasis(X, g)
+            xg = self._xg[:, g, t]  # (2, m)
+            F += xg * phi
+            J += xg[:, None, :] * dphi[None, :, :]
+        return F, J
 
     def _inverse(self, x: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Reference coordinates X (2, m) of x (m, 2) in elements t (m,), and a converged mask.
 
-        Newton: X <- X + DF(X)^{-1} (x - F(X)), from the reference centre; exact after one step
-        for affine maps, a few steps for bilinear / quadratic maps. X is kept in [-3, 4] so that
-        far candidates cannot overflow.
+        Newton: X <- X + DF(X)^{-1} (x - F(X)) from the reference centre, iterated only on the
+        points not yet converged (|dX| < 1e-12); exact after one step for affine maps (also for
+        the straight elements of a quadratic mesh, which need a second step to confirm), a few
+        steps for bilinear / curved maps. X is kept in [-3, 4] so that far candidates cannot
+        overflow; points without convergence after 30 steps are reported as not converged.
         """
-        X = np.repeat(self._ref_centre[:, None], len(t), axis=1)
-        ok = np.ones(len(t), bool)
-        for it in range(1 if self._affine else 25):
-            F, J = self._map(X, t)
+        m = len(t)
+        X = np.repeat(self._ref_centre[:, None], m, axis=1)
+        ok = np.zeros(m, bool)
+        active = np.arange(m)
+        for _ in range(1 if self._affine else 30):
+            F, J = self._map(X[:, active], t[active])
             det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
             bad = np.abs(det) < 1e-300
             det = np.where(bad, 1.0, det)
-            r = x.T - F
+            r = x[active].T - F
             dX = np.stack([(J[1, 1] * r[0] - J[0, 1] * r[1]) / det,
                            (-J[1, 0] * r[0] + J[0, 0] * r[1]) / det])
-            X = np.clip(X + dX, -3.0, 4.0)
-            step = np.max(np.abs(dX), axis=0)
-            ok = ~bad & (step < 1e-12)
-            if self._affine or ok.all():
-                ok = ~bad
+            X[:, active] = np.clip(X[:, active] + dX, -3.0, 4.0)
+            if self._affine:
+                ok[active] = ~bad
+                break
+            done = ~bad & (np.max(np.abs(dX), axis=0) < 1e-12)
+            ok[active[done]] = True
+            active = active[~done & ~bad]
+            if not active.size:
                 break
         return X, ok
 
@@ -173,43 +187,53 @@ class FemSolution(Solution):
             X = np.clip(X - 0.5 * excess, 0.0, 1.0)
         return X
 
-    def _locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Element index (m,) and reference coordinates (2, m) of points x (m, 2)."""
+    def locate(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Element index (m,) and reference coordinates X (2, m) of points x (m, 2).
+
+        The result of the last call is cached (evaluate and gradient at the same points locate
+        once)."""
+        x = np.asarray(x, float).reshape(-1, 2)
         c = self._cache
         if c is not None and c[0].shape == x.shape and np.array_equal(c[0], x):
             return c[1], c[2]
+        t = np.empty(len(x), dtype=np.int64)
+        X = np.empty((2, len(x)))
+        for s in range(0, len(x), CHUNK):
+            t[s:s + CHUNK], X[:, s:s + CHUNK] = self._locate_chunk(x[s:s + CHUNK])
+        self._cache = (x.copy(), t, X)
+        return t, X
+
+    _locate = locate
+
+    def _locate_chunk(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         m, nel = len(x), self._xg.shape[2]
         best_t = np.zeros(m, dtype=np.int64)
         best_X = np.zeros((2, m))
         best_v = np.full(m, np.inf)
         todo = np.arange(m)
         start = 0
-        for k in (min(K_FIRST, nel), min(K_SECOND, nel)):
+        for k in (min(k, nel) for k in K_ROUNDS):
             if not todo.size or k <= start:
                 break
-            _, cand = self._tree.query(x[todo], k=k)
+            _, cand = self._tree.query(x[todo], k=k, workers=-1)
             cand = cand.reshape(len(todo), k)
-            # loop over candidate ranks (at most K_SECOND), each rank batched over all points
+            # loop over candidate ranks (at most K_ROUNDS[-1]), each rank batched over all points
             for r in range(start, k):
-                if not todo.size:
-                    break
                 sel = np.flatnonzero(best_v[todo] > INSIDE_TOL)
-                pts = todo[sel]
-                if not pts.size:
+                if not sel.size:
                     break
+                pts = todo[sel]
                 t = cand[sel, r]
                 X, ok = self._inverse(x[pts], t)
                 v = np.where(ok, self._violation(X), np.inf)
                 better = v < best_v[pts]
                 idx = pts[better]
                 best_v[idx], best_t[idx], best_X[:, idx] = v[better], t[better], X[:, better]
-            keep = best_v[todo] > INSIDE_TOL
-            todo = todo[keep]
+            todo = todo[best_v[todo] > INSIDE_TOL]
             start = k
         far = best_v > 0.5
         if far.any():
             best_X[:, far] = self._project(best_X[:, far])
-        self._cache = (x.copy(), best_t, best_X)
         return best_t, best_X
 
 

@@ -43,12 +43,14 @@ def test_norms_of_a_polynomial_error_are_exact():
         lambda x: p.exact_grad(x) + np.stack([2 * x[:, 0] * x[:, 1], x[:, 0] ** 2], axis=1)[:, None, :],
         1,
     )
-    err = error_norms(p, uh, h=0.25)
+    err = error_norms(p, uh, h=0.1)
     # ||x^2 y||^2 = 1/5 * 1/3; ||u||^2 = 1/4; |grad|^2 = int 4x^2y^2 + x^4 = 4/9 + 1/5; |u|_H1^2 = pi^2/2
     assert err["l2"] == pytest.approx(np.sqrt((1 / 15) / 0.25), rel=1e-12)
     assert err["h1"] == pytest.approx(np.sqrt((4 / 9 + 1 / 5) / (np.pi**2 / 2)), rel=1e-10)
     assert err["energy"] == pytest.approx(err["h1"], rel=1e-14)
-    assert err["max_abs"] == pytest.approx(1.0, abs=2e-2)  # attained at the corner (1, 1), sampled inside
+    # max |e| = 1 at the corner (1, 1); it is sampled at the quadrature points, the closest of
+    # which lies 0.0047 from each edge at h = 0.1
+    assert err["max_abs"] == pytest.approx(1.0, abs=2e-2)
 
 
 def test_elastic_energy_norm_of_a_linear_error():

@@ -206,7 +206,7 @@ class Domain:
 
     # ---- to be given by subclasses --------------------------------------------------------
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
-        """Interior rule: points (nq, 2), weights (nq,), sub-cells of size about h/2."""
+        """Interior rule: points (nq, 2), weights (nq,), sub-cells of size about h."""
         raise NotImplementedError  # abstract: every concrete domain below defines it
 
     def structured_points(self, spacing: float) -> np.ndarray:
@@ -266,7 +266,7 @@ class QuadDomain(Domain):
         return ns, nt
 
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
-        ns, nt = self.counts(h / 2)
+        ns, nt = self.counts(h)
         n_sub = max(ns, nt)
         s, t, w = _tensor_rule(n_sub, order)
         x, det = self.map(s, t)
@@ -311,8 +311,8 @@ class QuarterPlateWithHole(Domain):
 
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
         # two patches th in [0, pi/4] and [pi/4, pi/2], where R(th) is smooth
-        n_th = max(2, int(np.ceil(self.width / (h / 2))))
-        n_t = max(2, int(np.ceil((self.width * np.sqrt(2) - self.a) / (h / 2))))
+        n_th = max(2, int(np.ceil(self.width / h)))
+        n_t = max(2, int(np.ceil((self.width * np.sqrt(2) - self.a) / h)))
         g, gw = gauss_legendre_01(order)
         xs, ws = [], []
         for lo in (0.0, np.pi / 4):
@@ -374,7 +374,7 @@ class PolygonDomain(Domain):
         for tri in shapely.get_parts(tris):
             a, b, c = np.asarray(tri.exterior.coords)[:3]
             k = max(1, int(np.ceil(max(np.linalg.norm(b - a), np.linalg.norm(c - b),
-                                       np.linalg.norm(a - c)) / (h / 2))))
+                                       np.linalg.norm(a - c)) / h)))
             # k^2 sub-triangles: k(k+1)/2 upright and k(k-1)/2 inverted
             e1, e2 = (b - a) / k, (c - a) / k
             det = abs(e1[0] * e2[1] - e1[1] * e2[0])

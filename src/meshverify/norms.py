@@ -1,7 +1,7 @@
 """Error norms, the same code for every method.
 
 All Galerkin norms are computed on the domain's own fine quadrature (``Domain.quadrature(h)``:
-sub-cells of size h/2 on the exact geometry, 5x5 Gauss points each), never on a method's nodes or
+sub-cells of the nodal spacing h on the exact geometry, 5x5 Gauss points each), never on a method's nodes or
 cells, so two methods at the same h are measured by the same rule. With e = u - u_h:
 
     l2      = ||e||_L2 / ||u||_L2
