@@ -30,9 +30,10 @@ from dataclasses import replace
 from typing import TYPE_CHECKING
 
 import numpy as np
+from skfem import Mesh, MeshQuad1, MeshQuad2, MeshTri1, MeshTri2
+
 from meshverify.errors import SceneError
 from meshverify.geometry import Arc, Domain, QuadDomain
-from skfem import Mesh, MeshQuad1, MeshQuad2, MeshTri1, MeshTri2
 
 if TYPE_CHECKING:
     from meshverify.nodes import NodeSet

@@ -19,6 +19,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+
 from meshverify.geometry import QuadDomain
 
 from .mesh import mapped_grid, mesh_from_cells

@@ -21,11 +21,12 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from meshverify.solution import Solution
 from scipy.spatial import cKDTree
 from skfem import Mesh
 from skfem.assembly import Dofs
 from skfem.element import Element
+
+from meshverify.solution import Solution
 
 from .mesh import vertices
 

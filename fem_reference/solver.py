@@ -29,7 +29,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse.linalg as spla
-from meshverify.errors import SceneError, SolveError
 from skfem import (
     Basis,
     BilinearForm,
@@ -45,6 +44,8 @@ from skfem import (
     condense,
 )
 from skfem import solve as skfem_solve
+
+from meshverify.errors import SceneError, SolveError
 
 from .mesh import mesh_from_nodes, part_facets
 from .solution import FemSolution

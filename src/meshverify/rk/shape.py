@@ -9,8 +9,9 @@ derivatives of this form (Chen et al. 1996):
 d phi_I = (db^T H + b^T dH) w + b^T H dw,   b = M^-1 H(0),   db = -M^-1 dM b,
 dM = sum_I (dH H^T + H dH^T) w + H H^T dw.
 
-Everything is batched: one neighbour search (CSR pairs), moment matrices by segment sums, and
-stacked small solves (numpy.linalg.solve on (m, nb, nb)). A moment matrix that is singular or
+Everything is batched: one neighbour search (CSR pairs), then one compiled kernel (numba,
+parallel over points) builds each point's moment matrix and its derivatives, inverts it and
+forms phi and grad phi. A moment matrix that is singular or
 badly conditioned is an error naming the point, its neighbour count, the condition number and
 the smallest support that works there. References: Liu, Jun & Zhang 1995; Chen, Pan, Wu & Liu
 1996; RKPM2D (Huang, Wei, Chen et al. 2020).
@@ -22,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit, prange
 
 from ..errors import SolveError
-from ..kernels import window
 from ..neighbors import PairList, find_pairs
 
 __all__ = ["monomial_exponents", "RKShape", "rk_shape_functions", "COND_LIMIT"]
@@ -71,15 +72,107 @@ class RKShape:
                 sp.csr_matrix((self.dphi[:, 1], p.cols, p.indptr), shape=shape))
 
 
-def _segment_sum(values: np.ndarray, indptr: np.ndarray) -> np.ndarray:
-    """Sum of rows of ``values`` within each CSR segment (all segments non-empty)."""
-    return np.add.reduceat(values, indptr[:-1], axis=0)
+_WINDOW_IDS = {"cubic_bspline": 0, "quintic_bspline": 1, "cubic_spline": 2}
 
 
-def _condition(M: np.ndarray) -> np.ndarray:
-    lam = np.linalg.eigvalsh(M)
-    with np.errstate(divide="ignore"):
-        return np.where(lam[:, 0] > 0, lam[:, -1] / np.maximum(lam[:, 0], 1e-300), np.inf)
+@njit(cache=True)
+def _window(z: float, kind: int) -> tuple[float, float]:
+    """Same windows as meshverify.kernels.WINDOWS, scalar and compiled: (phi(z), dphi/dz)."""
+    if z >= 1.0:
+        return 0.0, 0.0
+    if kind == 0:
+        if z <= 0.5:
+            return 2.0 / 3.0 - 4.0 * z * z + 4.0 * z**3, -8.0 * z + 12.0 * z * z
+        return 4.0 / 3.0 - 4.0 * z + 4.0 * z * z - 4.0 / 3.0 * z**3, -4.0 + 8.0 * z - 4.0 * z * z
+    if kind == 1:
+        q = 3.0 * z
+        f = (3.0 - q) ** 5
+        df = -5.0 * (3.0 - q) ** 4
+        if q < 2.0:
+            f -= 6.0 * (2.0 - q) ** 5
+            df += 30.0 * (2.0 - q) ** 4
+        if q < 1.0:
+            f += 15.0 * (1.0 - q) ** 5
+            df -= 75.0 * (1.0 - q) ** 4
+        return f / 66.0, 3.0 * df / 66.0
+    q = 2.0 * z
+    if q <= 1.0:
+        return 1.0 - 1.5 * q * q + 0.75 * q**3, 2.0 * (-3.0 * q + 2.25 * q * q)
+    return 0.25 * (2.0 - q) ** 3, 2.0 * (-0.75 * (2.0 - q) ** 2)
+
+
+@njit(parallel=True, cache=True)
+def _rk_kernel(points, nodes, a, indptr, cols, dist, exps, s, kind, derivatives, phi, dphi, cond):
+    """Per point i (in parallel): moment matrix, its inverse, shape functions and gradients."""
+    m = len(indptr) - 1
+    nb = exps.shape[0]
+    for i in prange(m):
+        p0, p1 = indptr[i], indptr[i + 1]
+        k = p1 - p0
+        H = np.empty((k, nb))
+        dH = np.zeros((k, nb, 2))
+        w = np.empty(k)
+        dw = np.zeros((k, 2))
+        M = np.zeros((nb, nb))
+        dM = np.zeros((2, nb, nb))
+        for q in range(k):
+            J = cols[p0 + q]
+            dx = (points[i, 0] - nodes[J, 0]) / s
+            dy = (points[i, 1] - nodes[J, 1]) / s
+            for j in range(nb):
+                ax, ay = exps[j, 0], exps[j, 1]
+                H[q, j] = dx**ax * dy**ay
+                if derivatives:
+                    if ax > 0:
+                        dH[q, j, 0] = ax * dx ** (ax - 1) * dy**ay / s
+                    if ay > 0:
+                        dH[q, j, 1] = ay * dx**ax * dy ** (ay - 1) / s
+            r = dist[p0 + q]
+            f, df = _window(r / a[J], kind)
+            w[q] = f
+            if derivatives and r > 0.0:
+                dw[q, 0] = df / a[J] * (points[i, 0] - nodes[J, 0]) / r
+                dw[q, 1] = df / a[J] * (points[i, 1] - nodes[J, 1]) / r
+            for u in range(nb):
+                for v in range(nb):
+                    M[u, v] += H[q, u] * H[q, v] * w[q]
+                    if derivatives:
+                        for c in range(2):
+                            dM[c, u, v] += (dH[q, u, c] * H[q, v] + H[q, u] * dH[q, v, c]) * w[q] \
+                                + H[q, u] * H[q, v] * dw[q, c]
+        # 1-norm condition number from the explicit inverse (nb <= 6: the inverse is cheap)
+        if k < nb:
+            cond[i] = np.inf
+            continue
+        Minv = np.linalg.inv(M)
+        n1 = 0.0
+        ni = 0.0
+        for v in range(nb):
+            c1 = 0.0
+            c2 = 0.0
+            for u in range(nb):
+                c1 += abs(M[u, v])
+                c2 += abs(Minv[u, v])
+            n1 = max(n1, c1)
+            ni = max(ni, c2)
+        cond[i] = n1 * ni
+        b = Minv[:, 0].copy()
+        db = np.zeros((2, nb))
+        if derivatives:
+            for c in range(2):
+                t = dM[c] @ b
+                db[c] = -(Minv @ t)
+        for q in range(k):
+            bH = 0.0
+            for j in range(nb):
+                bH += b[j] * H[q, j]
+            phi[p0 + q] = bH * w[q]
+            if derivatives:
+                for c in range(2):
+                    acc = 0.0
+                    for j in range(nb):
+                        acc += db[c, j] * H[q, j] + b[j] * dH[q, j, c]
+                    dphi[p0 + q, c] = acc * w[q] + bH * dw[q, c]
 
 
 def rk_shape_functions(
@@ -90,67 +183,27 @@ def rk_shape_functions(
     window_name: str = "cubic_bspline",
     derivatives: bool = True,
     scale: float | None = None,
-    chunk: int = 100_000,
 ) -> RKShape:
     """RK shape functions of ``nodes`` (n, 2) with support radii ``support`` (n,) or scalar,
     evaluated at ``points`` (m, 2). Returns an RKShape (values and, if asked, gradients)."""
-    points = np.asarray(points, float)
-    nodes = np.asarray(nodes, float)
-    a = np.broadcast_to(np.asarray(support, float), (len(nodes),)).copy()
+    points = np.ascontiguousarray(points, dtype=float)
+    nodes = np.ascontiguousarray(nodes, dtype=float)
+    a = np.ascontiguousarray(np.broadcast_to(np.asarray(support, float), (len(nodes),)))
     s = float(scale if scale is not None else np.median(a))
     exps = monomial_exponents(order)
-    nb = len(exps)
     pairs = find_pairs(points, nodes, a)
-    counts = pairs.counts
-    if np.any(counts < nb):
-        i = int(np.argmin(counts))
-        _raise_singular(points, nodes, a, i, int(counts[i]), np.inf, order, window_name, s)
-
-    phi = np.empty(len(pairs.rows))
-    dphi = np.empty((len(pairs.rows), 2)) if derivatives else None
-    wfun = window(window_name)
-    # process in chunks of points so that (nnz, nb, nb) temporaries stay small
-    bounds = np.arange(0, len(points), chunk).tolist() + [len(points)]
-    for p0, p1 in zip(bounds[:-1], bounds[1:], strict=False):
-        q0, q1 = pairs.indptr[p0], pairs.indptr[p1]
-        rows = pairs.rows[q0:q1] - p0
-        cols = pairs.cols[q0:q1]
-        indptr = pairs.indptr[p0:p1 + 1] - q0
-        diff = points[p0:p1][rows] - nodes[cols]  # (k, 2) x_i - x_I
-        H, dH = _basis(diff / s, exps)
-        dH /= s
-        z = pairs.dist[q0:q1] / a[cols]
-        w, dwdz = wfun(z)
-        M = _segment_sum(H[:, :, None] * H[:, None, :] * w[:, None, None], indptr)
-        cond = _condition(M)
-        bad = cond > COND_LIMIT
-        if np.any(bad):
-            i = int(np.flatnonzero(bad)[np.argmax(cond[bad])])
-            _raise_singular(points, nodes, a, p0 + i, int(counts[p0 + i]), float(cond[i]), order,
-                            window_name, s)
-        e1 = np.zeros((len(M), nb, 1))
-        e1[:, 0, 0] = 1.0
-        b = np.linalg.solve(M, e1)[:, :, 0]  # (mc, nb)
-        bH = np.einsum("kj,kj->k", b[rows], H)
-        phi[q0:q1] = bH * w
-        if derivatives:
-            r = pairs.dist[q0:q1]
-            with np.errstate(invalid="ignore", divide="ignore"):
-                unit = np.where(r[:, None] > 0, diff / r[:, None], 0.0)
-            dw = (dwdz / a[cols])[:, None] * unit  # (k, 2)
-            for k in range(2):
-                dM = _segment_sum(
-                    (dH[:, :, None, k] * H[:, None, :] + H[:, :, None] * dH[:, None, :, k]) * w[:, None, None]
-                    + H[:, :, None] * H[:, None, :] * dw[:, k, None, None],
-                    indptr,
-                )
-                db = -np.linalg.solve(M, np.einsum("mij,mj->mi", dM, b)[:, :, None])[:, :, 0]
-                dphi[q0:q1, k] = (
-                    np.einsum("kj,kj->k", db[rows], H) * w
-                    + np.einsum("kj,kj->k", b[rows], dH[:, :, k]) * w
-                    + bH * dw[:, k]
-                )
-    return RKShape(pairs, phi, dphi)
+    nnz = len(pairs.rows)
+    phi = np.empty(nnz)
+    dphi = np.empty((nnz, 2)) if derivatives else np.empty((0, 2))
+    cond = np.empty(len(points))
+    _rk_kernel(points, nodes, a, pairs.indptr, pairs.cols, pairs.dist, exps, s,
+               _WINDOW_IDS[window_name], derivatives, phi, dphi, cond)
+    bad = ~(cond <= COND_LIMIT)
+    if np.any(bad):
+        cand = np.flatnonzero(bad)
+        i = int(cand[np.argmax(np.where(np.isfinite(cond[cand]), cond[cand], np.inf))])
+        _raise_singular(points, nodes, a, i, int(pairs.counts[i]), float(cond[i]), order, window_name, s)
+    return RKShape(pairs, phi, dphi if derivatives else None)
 
 
 def _raise_singular(points, nodes, a, i, count, cond, order, window_name, s) -> None:
