@@ -69,6 +69,35 @@ def _cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_patch(args: argparse.Namespace) -> int:
+    from .patch import format_rows, patch_cases, run_patch_suite
+
+    node_sets = []
+    for kind in args.nodes.split(","):
+        kind = kind.strip()
+        table: dict[str, Any] = {"kind": kind, "spacing": args.spacing}
+        if kind in ("perturbed", "random"):
+            table["seed"] = args.seed
+        if kind == "perturbed":
+            table["jitter"] = args.jitter
+        node_sets.append(table)
+    if args.file:
+        node_sets.append({"kind": "file", "file": args.file})
+    cases = patch_cases(quadratic=not args.linear_only)
+    total = len(cases) * len(node_sets)
+
+    def progress(done: int, total: int = total) -> None:
+        if not args.json:
+            print(f"\r  {done}/{total} patch runs", end="" if done < total else "\n", file=sys.stderr, flush=True)
+
+    rows = run_patch_suite(node_sets, cases, progress=progress)
+    if args.json:
+        print(json.dumps(rows, indent=2))
+    else:
+        print(format_rows(rows))
+    return 0
+
+
 def _cmd_problems(args: argparse.Namespace) -> int:
     from .problems import available
 
@@ -112,6 +141,15 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--json", action="store_true", help="print the result record as JSON")
     r.add_argument("--debug", action="store_true", help="show the traceback of a failed run")
     r.set_defaults(func=_cmd_run)
+    pt = sub.add_parser("patch", help="linear and quadratic patch tests over methods and node sets")
+    pt.add_argument("--nodes", default="grid,perturbed,random", help="node kinds, comma-separated")
+    pt.add_argument("--spacing", type=float, default=0.125, help="nodal spacing on the unit square")
+    pt.add_argument("--jitter", type=float, default=0.3, help="jitter of perturbed nodes")
+    pt.add_argument("--seed", type=int, default=1, help="seed of perturbed and random nodes")
+    pt.add_argument("--file", help="also run on the points of this mesh file")
+    pt.add_argument("--linear-only", action="store_true", help="skip the quadratic patch test")
+    pt.add_argument("--json", action="store_true", help="print the rows as JSON")
+    pt.set_defaults(func=_cmd_patch)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
     sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(
