@@ -46,3 +46,46 @@ def test_patch_command_json_matches_run(cli, tmp_path, write_scene):
              "method": {"name": "rkpm", "integration": "scni", "support": 2.0}}
     record = run_scene(scene_from_dict(scene))
     assert record["errors"]["l2"] == pytest.approx(scni["l2_error"], rel=1e-6, abs=1e-15)
+
+
+@pytest.fixture(scope="module")
+def mode_results():
+    from meshverify.modes import analyse_modes
+
+    out = {}
+    for integration, extra in (("dni", {}), ("scni", {}), ("gauss", {"order": 4})):
+        for n in (11, 21, 41):
+            scene = scene_from_dict({
+                "problem": {"name": "free_square"},
+                "nodes": {"kind": "grid", "spacing": 1.0 / (n - 1)},
+                "method": {"name": "rkpm", "integration": integration, "support": 2.0, **extra},
+            })
+            out[integration, n] = analyse_modes(scene, k=4)
+    return out
+
+
+@pytest.mark.parametrize("integration", ["dni", "scni", "gauss"])
+def test_only_rigid_zero_modes_on_a_free_square(mode_results, integration):
+    for n in (11, 21, 41):
+        r = mode_results[integration, n]
+        assert (r["n_zero"], r["n_rigid"], r["n_spurious"]) == (3, 3, 0)
+
+
+@pytest.mark.parametrize("integration", ["dni", "scni"])
+def test_nodal_integration_stability_ratio_falls_like_h_squared(mode_results, integration):
+    hs = np.array([1 / 10, 1 / 20, 1 / 40])
+    r = np.array([mode_results[integration, n]["energy_ratio_min"] for n in (11, 21, 41)])
+    slope = np.polyfit(np.log(hs), np.log(r), 1)[0]
+    assert slope == pytest.approx(2.0, abs=0.15)
+    # the independent implementation's figures: DNI 0.131 / 0.035 / 0.0089, SCNI 0.099 / 0.027 / 0.0067
+    expected = {"dni": [0.131, 0.035, 0.0089], "scni": [0.099, 0.027, 0.0067]}[integration]
+    assert np.allclose(r, expected, rtol=0.05)
+    # the lowest mode is a saw-tooth pattern: nearly all its power above half the Nyquist wave number
+    assert mode_results[integration, 41]["oscillation_share"][0] > 0.9
+
+
+def test_gauss_stays_stable_and_only_dni_over_stiffens(mode_results):
+    for n in (11, 21, 41):
+        assert mode_results["gauss", n]["energy_ratio_min"] > 0.9
+        assert mode_results["scni", n]["energy_ratio_max"] < 1.0 + 1e-6
+        assert mode_results["dni", n]["energy_ratio_max"] > 2.0

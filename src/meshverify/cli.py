@@ -11,6 +11,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from . import __version__
@@ -98,6 +99,30 @@ def _cmd_patch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_modes(args: argparse.Namespace) -> int:
+    from .modes import analyse_modes
+    from .scene import load_scene
+
+    scene = load_scene(args.scene)
+    result = analyse_modes(scene, k=args.k)
+    if args.out:
+        from .report.modes import plot_mode
+        from .run import write_json_atomic
+
+        write_json_atomic(Path(args.out) / "modes.json", result)
+        plot_mode(result, Path(args.out) / "lowest_mode.png")
+    if args.json:
+        print(json.dumps({k: v for k, v in result.items() if k not in ("lowest_mode", "nodes")}, indent=2))
+        return 0
+    print(f"scene    {scene.name}   method {result['method']} "
+          f"({', '.join(f'{k}={v}' for k, v in result['scene']['method'].items() if k != 'name')})")
+    print(f"nodes    {result['n_nodes']}   dofs {result['n_dof']}   h {result['h']:.4g}")
+    print(f"zero eigenvalues {result['n_zero']} (rigid {result['n_rigid']}, spurious {result['n_spurious']})")
+    print(f"stability ratio  r_min {result['energy_ratio_min']:.4g}   r_max {result['energy_ratio_max']:.4g}")
+    print("lowest ratios    " + "  ".join(f"{r:.4g}" for r in result["energy_ratios"]))
+    return 0
+
+
 def _cmd_problems(args: argparse.Namespace) -> int:
     from .problems import available
 
@@ -150,6 +175,12 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--linear-only", action="store_true", help="skip the quadratic patch test")
     pt.add_argument("--json", action="store_true", help="print the rows as JSON")
     pt.set_defaults(func=_cmd_patch)
+    md = sub.add_parser("modes", help="zero-energy modes and stability ratio of a free body")
+    md.add_argument("scene", help="scene file (TOML) of a free-floating problem, e.g. free_square")
+    md.add_argument("--k", type=int, default=10, help="number of lowest eigenvalues")
+    md.add_argument("--out", help="write modes.json and lowest_mode.png here")
+    md.add_argument("--json", action="store_true", help="print the result as JSON")
+    md.set_defaults(func=_cmd_modes)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
     sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(

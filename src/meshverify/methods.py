@@ -39,6 +39,8 @@ class Method:
     kinds: frozenset[str] = frozenset({"poisson", "elasticity"})
     description: str = ""
     order: Callable[[dict[str, Any]], int] = field(default=lambda options: 1)
+    #: operators of a free body for `meshverify modes`: ctx -> {"K", "K_ref", "M", "rigid"}
+    free_operators: Callable[[RunContext], dict[str, Any]] | None = None
 
 
 _METHODS: dict[str, Method] = {}

@@ -69,9 +69,12 @@ def gauss_rule(
     order: int = 4,
     cells: int | None = None,
     offset: float = 0.0,
+    cell_size: float | None = None,
 ) -> IntegrationRule:
     x0, y0, x1, y1 = domain.bbox
-    if cells:
+    if cell_size:
+        size = (cell_size, cell_size)
+    elif cells:
         size = ((x1 - x0) / cells, (y1 - y0) / cells)
     else:
         size = (nodes.spacing, nodes.spacing)

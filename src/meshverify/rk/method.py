@@ -14,6 +14,8 @@ is the same for all schemes: K = sum_ab D_ab E_a^T W E_b by sparse products.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
@@ -28,7 +30,7 @@ from ..kernels import WINDOWS
 from ..methods import Method, register_method
 from ..schema import Option
 from ..solution import Solution
-from .shape import rk_shape_functions
+from .shape import RKShape, rk_shape_functions
 
 __all__ = ["RKSolution", "solve", "assemble", "INTEGRATIONS"]
 
@@ -107,15 +109,29 @@ def _traction_operators(bops, problem) -> list[sp.csr_matrix]:
     return [nx @ S[0] + ny @ S[2], nx @ S[2] + ny @ S[1]]
 
 
+def stiffness(ops: Operators, problem) -> sp.csr_matrix:
+    """K = sum_q w_q B_q^T D B_q, i.e. sum_ab D_ab E_a^T W E_b, shape (ndof, ndof)."""
+    W = sp.diags(ops.weights)
+    E = _voigt_operators(ops, problem.n_components)
+    D = _D(problem)
+    return sp.csr_matrix(sum(D[a, b] * (E[a].T @ W @ E[b]) for a in range(len(E)) for b in range(len(E))
+                             if D[a, b] != 0))
+
+
+def mass(ops: Operators, problem) -> sp.csr_matrix:
+    """Consistent mass M = int rho phi_I phi_J (rho = 1 for Poisson), blocked per component."""
+    rho = 1.0 if problem.kind == "poisson" else problem.material.rho
+    W = sp.diags(rho * ops.weights)
+    M1 = ops.Phi.T @ W @ ops.Phi
+    return sp.csr_matrix(sp.block_diag([M1] * problem.n_components))
+
+
 def assemble(rule: IntegrationRule, problem, bc: str = "nitsche", beta0: float = 100.0,
              h: float = 1.0) -> tuple[sp.csr_matrix, np.ndarray]:
     """Stiffness (ndof, ndof) and load (ndof,) with blocked dofs [u_x(n), u_y(n)]."""
     ops: Operators = rule.domain
     ncomp = problem.n_components
-    W = sp.diags(ops.weights)
-    E = _voigt_operators(ops, ncomp)
-    D = _D(problem)
-    K = sum(D[a, b] * (E[a].T @ W @ E[b]) for a in range(len(E)) for b in range(len(E)) if D[a, b] != 0)
+    K = stiffness(ops, problem)
     U = _value_operators(ops.Phi, ncomp)
     bf = problem.body_force(ops.points)
     f = sum(U[c].T @ (ops.weights * bf[:, c]) for c in range(ncomp))
@@ -160,9 +176,8 @@ def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
     return lu.solve(f)
 
 
-def solve(ctx: RunContext) -> RKSolution:
-    opts = ctx.options
-    problem, nodes = ctx.problem, ctx.nodes
+def shape_function_of(opts: dict, nodes) -> Callable[[np.ndarray, bool], RKShape]:
+    """The run's shape functions as ``shape_fn(points, derivatives) -> RKShape``."""
     h = nodes.spacing
     if opts["support_kind"] == "nodal":
         radius = opts["support"] * np.sqrt(nodes.volumes)
@@ -173,15 +188,50 @@ def solve(ctx: RunContext) -> RKSolution:
     def shape_fn(x, derivatives):
         return rk_shape_functions(x, nodes.points, radius, order, window_name, derivatives, scale=h)
 
+    return shape_fn
+
+
+def build_rule(opts: dict, problem, nodes, shape_fn) -> IntegrationRule:
+    """The integration scheme's operators for these options."""
+    integration = opts["integration"]
+    if integration == "gauss":
+        return gauss_rule(problem.domain, nodes, shape_fn, opts["order"], opts["cells"] or None, opts["offset"])
+    if integration == "dni":
+        return dni_rule(problem.domain, nodes, shape_fn)
+    return scni_rule(problem.domain, nodes, shape_fn, n_edge=opts["basis"] + 1)
+
+
+def free_operators(ctx: RunContext) -> dict:
+    """Operators of a free body for `meshverify modes`: the scheme's K, a reference K_ref that
+    integrates the same shape functions accurately (Gauss order 6 on cells of h/2), the
+    consistent mass M (same accurate rule) and the rigid-body coefficient vectors R (ndof, nr).
+    RK reproduces linear fields, so d_I = r(x_I) represents each rigid motion r exactly."""
+    opts, problem, nodes = ctx.options, ctx.problem, ctx.nodes
+    shape_fn = shape_function_of(opts, nodes)
     with ctx.phase("shape"):
-        integration = opts["integration"]
-        if integration == "gauss":
-            rule = gauss_rule(problem.domain, nodes, shape_fn, opts["order"], opts["cells"] or None,
-                              opts["offset"])
-        elif integration == "dni":
-            rule = dni_rule(problem.domain, nodes, shape_fn)
-        else:
-            rule = scni_rule(problem.domain, nodes, shape_fn, n_edge=order + 1)
+        rule = build_rule(opts, problem, nodes, shape_fn)
+        ref = gauss_rule(problem.domain, nodes, shape_fn, 6, None, 0.0, cell_size=nodes.spacing / 2)
+    with ctx.phase("assemble"):
+        K = stiffness(rule.domain, problem)
+        K_ref = stiffness(ref.domain, problem)
+        M = mass(ref.domain, problem)
+    x, y = nodes.points[:, 0], nodes.points[:, 1]
+    one, zero = np.ones_like(x), np.zeros_like(x)
+    if problem.n_components == 1:
+        R = one[:, None]
+    else:
+        R = np.column_stack([np.concatenate([one, zero]), np.concatenate([zero, one]), np.concatenate([-y, x])])
+    return {"K": K, "K_ref": K_ref, "M": M, "rigid": R, "info": rule.info}
+
+
+def solve(ctx: RunContext) -> RKSolution:
+    opts = ctx.options
+    problem, nodes = ctx.problem, ctx.nodes
+    h = nodes.spacing
+    shape_fn = shape_function_of(opts, nodes)
+    integration = opts["integration"]
+    with ctx.phase("shape"):
+        rule = build_rule(opts, problem, nodes, shape_fn)
     with ctx.phase("assemble"):
         K, f = assemble(rule, problem, opts["bc"], opts["beta"], h)
         if "gravity" in ctx.scene.effects:
@@ -220,5 +270,6 @@ register_method(Method(
     options=OPTIONS,
     effects=frozenset({"gravity"}),
     description="reproducing kernel particle method (Gauss, DNI or SCNI integration, Nitsche BCs)",
+    free_operators=free_operators,
     order=lambda o: int(o["basis"]),
 ))
