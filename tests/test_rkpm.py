@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from meshverify.patch import patch_cases, run_patch_suite
@@ -87,5 +88,7 @@ def test_nodal_integration_stability_ratio_falls_like_h_squared(mode_results, in
 def test_gauss_stays_stable_and_only_dni_over_stiffens(mode_results):
     for n in (11, 21, 41):
         assert mode_results["gauss", n]["energy_ratio_min"] > 0.9
-        assert mode_results["scni", n]["energy_ratio_max"] < 1.0 + 1e-6
+        # SCNI's smoothed strain is a cell average: it cannot carry more energy than the exact
+        # strain; 1e-4 covers the reference rule's own integration error (Gauss 6 on h/2 cells)
+        assert mode_results["scni", n]["energy_ratio_max"] < 1.0 + 1e-4
         assert mode_results["dni", n]["energy_ratio_max"] > 2.0
