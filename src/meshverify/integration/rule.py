@@ -35,8 +35,10 @@ class BoundaryOperators(Operators):
 
 @dataclass(frozen=True)
 class IntegrationRule:
-    """Domain operators, boundary operators by part name, and timings of the scheme's phases."""
+    """Domain operators, boundary operators by part name, facts about the scheme (``info``), and
+    optional stabilisation operators whose energy sum_q w_q B_q^T D B_q is added to K."""
 
     domain: Operators
     boundary: dict[str, BoundaryOperators]
     info: dict
+    stabilization: Operators | None = None

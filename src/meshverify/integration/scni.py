@@ -63,7 +63,10 @@ def scni_rule(
     nodes: NodeSet,
     shape_fn: Callable[[np.ndarray, bool], RKShape],
     n_edge: int = 2,
+    stabilization: float | None = None,
 ) -> IntegrationRule:
+    """SCNI operators; with ``stabilization = alpha`` also the sub-cell terms of modified SCNI
+    (see ``_subcell_stabilization``)."""
     n = len(nodes)
     polys, areas = voronoi_cells(nodes.points, domain)
     if np.any(areas <= 0):
@@ -105,4 +108,67 @@ def scni_rule(
         cc = np.repeat(c, n_edge)
         nrm = np.repeat(s, n_edge)[:, None] * normal[qq // n_edge]
         boundary[name] = BoundaryOperators(pts[qq], w[qq], Phi_e[qq], Bx[cc], By[cc], nrm)
-    return IntegrationRule(dom, boundary, {"points": n, "edges": ne, "edge_points": n_edge})
+    info = {"points": n, "edges": ne, "edge_points": n_edge}
+    stab = None
+    if stabilization:
+        stab, n_sub = _subcell_stabilization(
+            nodes.points, vertices, edges, inc_cell, inc_edge, inc_sign, pts, w, normal, Phi_e, Bx, By, areas,
+            shape_fn, n_edge, stabilization,
+        )
+        info.update(subcells=n_sub, stabilization=stabilization)
+    return IntegrationRule(dom, boundary, info, stab)
+
+
+def _subcell_stabilization(x_nodes, vertices, edges, inc_cell, inc_edge, inc_sign, pts, w, normal, Phi_e,
+                           Bx, By, areas, shape_fn, n_edge, alpha):
+    """Modified SCNI (Puso, Chen, Zywicz & Elmer 2008): each cell L is split into triangles
+    S = (x_L, a, b), one per cell edge a -> b; the strain smoothed over S,
+    b~_S = (1/A_S) oint_{dS} phi n, enters K_stab = alpha sum_S (B~_S - B~_L)^T D (B~_S - B~_L) A_S.
+    Linear fields have B~_S = B~_L exactly, so the patch test still passes; saw-tooth patterns
+    that B~_L misses show up in the sub-cells. Triangles of (nearly) zero area (a boundary node
+    on its own edge) are skipped."""
+    n = len(x_nodes)
+    # oriented edge a -> b of each incidence (counter-clockwise for its cell)
+    va = np.where(inc_sign > 0, edges[inc_edge, 0], edges[inc_edge, 1])
+    vb = np.where(inc_sign > 0, edges[inc_edge, 1], edges[inc_edge, 0])
+    xl = x_nodes[inc_cell]
+    A_S = 0.5 * ((vertices[va, 0] - xl[:, 0]) * (vertices[vb, 1] - xl[:, 1])
+                 - (vertices[va, 1] - xl[:, 1]) * (vertices[vb, 0] - xl[:, 0]))
+    ok = np.abs(A_S) > 1e-10 * areas[inc_cell]
+    va, vb, cell, edge, sign, A_S = va[ok], vb[ok], inc_cell[ok], inc_edge[ok], inc_sign[ok], A_S[ok]
+    nS = len(A_S)
+    # spokes x_L -> v for every (cell, vertex) used, integrated once each
+    spoke_keys, spoke_of = np.unique(
+        np.concatenate([np.column_stack([cell, va]), np.column_stack([cell, vb])]), axis=0, return_inverse=True
+    )
+    spoke_of = spoke_of.ravel()
+    ia, ib = spoke_of[:nS], spoke_of[nS:]
+    p0 = x_nodes[spoke_keys[:, 0]]
+    d = vertices[spoke_keys[:, 1]] - p0
+    length = np.linalg.norm(d, axis=1)
+    nrm = np.column_stack([d[:, 1], -d[:, 0]]) / np.maximum(length, 1e-300)[:, None]
+    g, gw = gauss_legendre_01(n_edge)
+    sp_pts = (p0[:, None, :] + g[None, :, None] * d[:, None, :]).reshape(-1, 2)
+    sp_w = (length[:, None] * gw[None, :]).ravel()
+    Phi_s = shape_fn(sp_pts, False).matrix()
+    ns_ = len(spoke_keys)
+    k = np.arange(n_edge)
+    # rows S; columns: edge points (sign n w) and spoke points (+J(L, a), -J(L, b))
+    qe = (edge[:, None] * n_edge + k).ravel()
+    qa = (ia[:, None] * n_edge + k).ravel()
+    qb = (ib[:, None] * n_edge + k).ravel()
+    rows = np.repeat(np.arange(nS), n_edge)
+    inv = 1.0 / A_S[rows]
+    ops = []
+    for c in range(2):
+        Te = sp.csr_matrix((np.repeat(sign, n_edge) * normal[qe // n_edge, c] * w[qe] * inv, (rows, qe)),
+                           shape=(nS, len(pts)))
+        Ts = sp.csr_matrix((np.concatenate([nrm[qa // n_edge, c] * sp_w[qa] * inv,
+                                            -nrm[qb // n_edge, c] * sp_w[qb] * inv]),
+                            (np.concatenate([rows, rows]), np.concatenate([qa, qb]))), shape=(nS, ns_ * n_edge))
+        ops.append((Te @ Phi_e + Ts @ Phi_s).tocsr())
+    dBx = (ops[0] - Bx[cell]).tocsr()
+    dBy = (ops[1] - By[cell]).tocsr()
+    centroid = (x_nodes[cell] + vertices[va] + vertices[vb]) / 3.0
+    empty = sp.csr_matrix((nS, n))
+    return Operators(centroid, alpha * np.abs(A_S), empty, dBx, dBy), nS

@@ -34,7 +34,7 @@ from .shape import RKShape, rk_shape_functions
 
 __all__ = ["RKSolution", "solve", "assemble", "INTEGRATIONS"]
 
-INTEGRATIONS = ("gauss", "dni", "scni")
+INTEGRATIONS = ("gauss", "dni", "scni", "mscni")
 
 
 class RKSolution(Solution):
@@ -131,7 +131,7 @@ def assemble(rule: IntegrationRule, problem, bc: str = "nitsche", beta0: float =
     """Stiffness (ndof, ndof) and load (ndof,) with blocked dofs [u_x(n), u_y(n)]."""
     ops: Operators = rule.domain
     ncomp = problem.n_components
-    K = stiffness(ops, problem)
+    K = rule_stiffness(rule, problem)
     U = _value_operators(ops.Phi, ncomp)
     bf = problem.body_force(ops.points)
     f = sum(U[c].T @ (ops.weights * bf[:, c]) for c in range(ncomp))
@@ -198,7 +198,16 @@ def build_rule(opts: dict, problem, nodes, shape_fn) -> IntegrationRule:
         return gauss_rule(problem.domain, nodes, shape_fn, opts["order"], opts["cells"] or None, opts["offset"])
     if integration == "dni":
         return dni_rule(problem.domain, nodes, shape_fn)
-    return scni_rule(problem.domain, nodes, shape_fn, n_edge=opts["basis"] + 1)
+    stab = opts["stabilization"] if integration == "mscni" else None
+    return scni_rule(problem.domain, nodes, shape_fn, n_edge=opts["basis"] + 1, stabilization=stab)
+
+
+def rule_stiffness(rule: IntegrationRule, problem) -> sp.csr_matrix:
+    """The scheme's stiffness, with its stabilisation energy where it has one."""
+    K = stiffness(rule.domain, problem)
+    if rule.stabilization is not None:
+        K = K + stiffness(rule.stabilization, problem)
+    return sp.csr_matrix(K)
 
 
 def free_operators(ctx: RunContext) -> dict:
@@ -212,7 +221,7 @@ def free_operators(ctx: RunContext) -> dict:
         rule = build_rule(opts, problem, nodes, shape_fn)
         ref = gauss_rule(problem.domain, nodes, shape_fn, 6, None, 0.0, cell_size=nodes.spacing / 2)
     with ctx.phase("assemble"):
-        K = stiffness(rule.domain, problem)
+        K = rule_stiffness(rule, problem)
         K_ref = stiffness(ref.domain, problem)
         M = mass(ref.domain, problem)
     x, y = nodes.points[:, 0], nodes.points[:, 1]
@@ -258,6 +267,7 @@ OPTIONS = {
                     low_inclusive=True),
     "offset": Option("float", 0.0, "shift of the background cells in cell sizes (gauss)", low=0.0,
                      low_inclusive=True, high=1.0),
+    "stabilization": Option("float", 1.0, "sub-cell stabilisation alpha of modified SCNI (mscni)", low=0.0),
     "bc": Option("str", "nitsche", "essential boundary conditions", choices=("nitsche", "penalty")),
     "beta": Option("float", 100.0, "Nitsche/penalty parameter beta0 (beta = beta0 E / h)", low=0.0),
     "solver": Option("str", "auto", "linear solver (auto: direct up to 2e5 dofs, else AMG-CG)",
