@@ -6,14 +6,15 @@ isoparametric MeshTri2 / MeshQuad2) and phi_i the reference Lagrange basis of th
 grad u_h(x) = sum_i U_{e,i} DF_e^{-T} grad_X phi_i.
 
 Point location is batched (no loop over points or elements): a KD-tree on the element centroids
-proposes candidate elements per point (3, then 12, then 48 for the few not yet found); for candidate rank r = 0, 1, ... the reference
-coordinates X = F_e^{-1}(x) of all still unlocated points are computed at once (Newton on the
-element map, one step for affine maps) and a point is located when X lies in the reference
-element (tolerance 1e-10). Points found in no candidate (on or slightly outside a curved
-boundary that the mesh approximates by chords, or in a gap of a Delaunay mesh) take the
-candidate with the smallest violation of the reference-element inequalities: within a
-violation of 0.5 the element polynomial is extrapolated (accurate to the element's order for
-points O(h^2) outside), beyond that X is first projected back into the reference element.
+proposes candidate elements per point (3, then 12, then 48 for the few not yet found); for
+candidate rank r = 0, 1, ... the reference coordinates X = F_e^{-1}(x) of all still unlocated
+points are computed at once (Newton on the element map, one step for affine maps) and a point is
+located when X lies in the reference element (tolerance 1e-10). Points found in no candidate (on
+or slightly outside a curved boundary that the mesh approximates by chords, or in a gap of a
+Delaunay mesh) take the candidate with the smallest violation of the reference-element
+inequalities: within a violation of 0.5 the element polynomial is extrapolated (accurate to the
+element's order for points O(h^2) outside), beyond that X is first projected back into the
+reference element.
 """
 
 from __future__ import annotations

@@ -24,7 +24,7 @@ tolerance 1e-10; "auto" = direct below AUTO_DIRECT_LIMIT unknowns, else amg.
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -58,6 +58,7 @@ __all__ = ["solve", "solve_on_mesh", "AUTO_DIRECT_LIMIT", "AMG_TOL", "scalar_ele
 
 AUTO_DIRECT_LIMIT = 200_000
 AMG_TOL = 1e-10
+AMG_MAXITER = 2000
 
 _ELEMENTS = {"P1": ElementTriP1, "P2": ElementTriP2, "Q1": ElementQuad1, "Q2": ElementQuad2}
 
@@ -150,9 +151,10 @@ def _amg_solver(B: np.ndarray, info: dict[str, Any]):
 
     def solver(A, b, **_):
         A = A.tocsr()
-        ml = pyamg.smoothed_aggregation_solver(A, B=B, symmetry="hermitian", max_coarse=500)
+        ml = pyamg.smoothed_aggregation_solver(A, B=B, symmetry="hermitian", max_coarse=500,
+                                               coarse_solver="splu")
         residuals: list[float] = []
-        x = ml.solve(b, tol=AMG_TOL, accel="cg", maxiter=500, residuals=residuals)
+        x = ml.solve(b, tol=AMG_TOL, accel="cg", maxiter=AMG_MAXITER, residuals=residuals)
         rel = float(np.linalg.norm(b - A @ x) / max(np.linalg.norm(b), 1e-300))
         info.update(amg_iterations=len(residuals) - 1, amg_relative_residual=rel, amg_levels=len(ml.levels))
         if not np.isfinite(rel) or rel > 1e-6:
@@ -184,6 +186,8 @@ def solve_on_mesh(
     nominal h used for boundary tolerances. Returns the FemSolution.
     """
     ncomp = problem.n_components
+    if problem.kind == "elasticity" and problem.material is None:
+        raise SolveError(f"fem: elasticity problem {problem.name!r} has no material")
     bcs = problem.boundary_conditions()
     dirichlet = [bc for bc in bcs if bc.kind == "dirichlet"]
     _check_supported(problem, dirichlet)
@@ -214,10 +218,10 @@ def solve_on_mesh(
                 fb = fbases[bc.part]
                 F = F + _load(fb, _at_points(bc.value, np.asarray(fb.global_coordinates()), np.asarray(fb.normals)))
         if gravity is not None:
+            if problem.kind != "elasticity":
+                raise SceneError("effects.gravity", "declared", "elasticity problems",
+                                 f"needs a displacement field; problem {problem.name!r} is scalar")
             with gravity() as params:
-                if problem.kind != "elasticity":
-                    raise SceneError("effects.gravity", dict(params), "elasticity problems",
-                                     f"needs a displacement field; problem {problem.name!r} is scalar")
                 g = np.asarray(params.get("g", [0.0, -9.81]), float)
                 rho = problem.material.rho
                 F = F + _load(basis, np.broadcast_to((rho * g)[:, None, None], (2, *xq.shape[1:])))
@@ -277,14 +281,3 @@ def solve(ctx: RunContext) -> FemSolution:
     ctx.notes.append(f"fem: {element} on {sol.info['n_elements']} elements, {sol.n_dof} dofs, "
                      f"{sol.info['solver']} solver")
     return sol
-
-
-@contextlib.contextmanager
-def _timer(store: dict[str, float], name: str) -> Iterator[None]:
-    import time
-
-    t0 = time.perf_counter()
-    try:
-        yield
-    finally:
-        store[name] = store.get(name, 0.0) + time.perf_counter() - t0

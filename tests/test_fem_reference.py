@@ -322,19 +322,37 @@ def test_rates_timoshenko_quadratic():
     assert s0 > 2.85 and abs(s1 - 2) < 0.15, (s0, s1)
 
 
+def polar_grid(domain: QuarterPlateWithHole, n_th: int, n_r: int) -> tuple[np.ndarray, np.ndarray]:
+    """Uniform (th, t) grid of the hole plate, independent of Domain.structured_grid's grading, so
+    that every refinement halves every cell: points (n, 2), counter-clockwise quads (nc, 4)."""
+    TH, T = np.meshgrid(np.linspace(0, np.pi / 2, n_th + 1), np.linspace(0, 1, n_r + 1), indexing="ij")
+    x, _ = domain.map(TH.ravel(), T.ravel())
+    i, j = np.meshgrid(np.arange(n_th), np.arange(n_r), indexing="ij")
+    a = (i * (n_r + 1) + j).ravel()
+    return x, np.column_stack([a, a + n_r + 1, a + n_r + 2, a + 1])[:, ::-1]
+
+
 @pytest.mark.parametrize("element", ["P2", "Q2"])
 def test_isoparametric_hole_keeps_quadratic_rate(element):
-    """Mid-edge nodes on the arc, curved Neumann facets: L2 rate 3 and H1 rate 2 on the hole plate."""
+    """Mid-edge nodes on the arc, curved Neumann facets: L2 rate 3 and H1 rate 2 on the hole plate
+    (uniform polar grids 8k x 3k, k = 1, 2, 4)."""
     pr = HolePoisson({}, None)
-    nodes = make_nodes(pr.domain, "grid", 0.5)
-    mesh, notes = mesh_from_cells(nodes.points, nodes.cells, pr.domain, element)
-    curved, n_moved = make_curved(mesh, pr.domain, 0.5)
     hole = pr.domain.parts["hole"]
-    assert isinstance(hole, Arc) and n_moved == len(part_facets(mesh, pr.domain, "hole")) == 8
-    mids = curved.doflocs[:, curved.nvertices:curved.nvertices + curved.nfacets].T
-    on_arc = np.abs(np.linalg.norm(mids, axis=1) - 0.5) < 1e-12
-    assert on_arc.sum() == 8
-    s0, s1 = slopes(lambda: HolePoisson({}, None), element, [0.5, 0.25, 0.125])
+    hs, e0, e1 = [], [], []
+    for k in (1, 2, 4):
+        pts, quads = polar_grid(pr.domain, 8 * k, 3 * k)
+        mesh, _ = mesh_from_cells(pts, ("quad", quads), pr.domain, element)
+        curved, n_moved = make_curved(mesh, pr.domain)
+        assert isinstance(hole, Arc) and n_moved == len(part_facets(mesh, pr.domain, "hole")) == 8 * k
+        mids = curved.doflocs[:, curved.nvertices:curved.nvertices + curved.nfacets].T
+        assert np.sum(np.abs(np.linalg.norm(mids, axis=1) - 0.5) < 1e-12) == 8 * k
+        sol = solve_on_mesh(pr, curved, element)
+        h = 0.5 / k
+        l2, h1 = errors(pr, sol, h)
+        hs.append(h)
+        e0.append(l2)
+        e1.append(h1)
+    s0, s1 = np.polyfit(np.log(hs), np.log(e0), 1)[0], np.polyfit(np.log(hs), np.log(e1), 1)[0]
     assert abs(s0 - 3) < 0.2, s0
     assert abs(s1 - 2) < 0.15, s1
 

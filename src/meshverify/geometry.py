@@ -204,6 +204,11 @@ class Domain:
         _, w = self.quadrature(self.min_extent / 4)
         return float(w.sum())
 
+    def cell_quadrature(self, spacing: float, order: int) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """order x order Gauss points on every cell of the mapped grid, exact geometry:
+        points (q, 2), weights (q,), number of cells; None where there is no mapped grid."""
+        return None
+
     # ---- to be given by subclasses --------------------------------------------------------
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
         """Interior rule: points (nq, 2), weights (nq,), sub-cells of size about h."""
@@ -272,6 +277,12 @@ class QuadDomain(Domain):
         x, det = self.map(s, t)
         return x, w * det
 
+    def cell_quadrature(self, spacing: float, order: int) -> tuple[np.ndarray, np.ndarray, int]:
+        ns, nt = self.counts(spacing)
+        s, t, w = _cell_rule(np.linspace(0, 1, ns + 1), np.linspace(0, 1, nt + 1), order)
+        x, det = self.map(s, t)
+        return x, w * det, ns * nt
+
     def structured_grid(self, spacing: float) -> tuple[np.ndarray, np.ndarray]:
         ns, nt = self.counts(spacing)
         S, T = np.meshgrid(np.linspace(0, 1, ns + 1), np.linspace(0, 1, nt + 1), indexing="ij")
@@ -285,6 +296,11 @@ class QuarterPlateWithHole(Domain):
     Loop: bottom (a,0)->(w,0), right (w,0)->(w,w), top (w,w)->(0,w), left (0,w)->(0,a),
     hole (0,a)->(a,0). Interior points are x = r (cos th, sin th) with th in [0, pi/2] and
     r = a + t (R(th) - a), R(th) = w / max(cos th, sin th); the area element is r (R - a) dth dt.
+
+    The structured grid is graded in t: square cells at the hole (radial step = a dth), growing
+    geometrically (ratio <= 1.15) to the nominal spacing, so that meshfree supports see nearly
+    isotropic node spacing everywhere (a uniform t-grid gives 6:1 cells at the hole, on which RK
+    stresses at the hole oscillate). Quadrature sub-cells follow the same levels.
     """
 
     def __init__(self, a: float, width: float):
@@ -309,36 +325,73 @@ class QuarterPlateWithHole(Domain):
         x = r[:, None] * np.column_stack([np.cos(th), np.sin(th)])
         return x, r * (R - self.a)
 
+    def radial_levels(self, spacing: float) -> np.ndarray:
+        """Graded levels 0 = t_0 < ... < t_n = 1 of the structured grid (see class doc)."""
+        n_th = self._n_theta(spacing)
+        length = self.width - self.a  # the shortest ray (th = 0)
+        step = min(self.a * (np.pi / 2) / n_th, spacing)
+        steps = []
+        while sum(steps) < length:
+            steps.append(step)
+            step = min(step * 1.15, spacing)
+        steps = np.asarray(steps) * (length / sum(steps))
+        return np.concatenate([[0.0], np.cumsum(steps) / length])
+
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
         # two patches th in [0, pi/4] and [pi/4, pi/2], where R(th) is smooth
         n_th = max(2, int(np.ceil(self.width / h)))
-        n_t = max(2, int(np.ceil((self.width * np.sqrt(2) - self.a) / h)))
+        levels = self.radial_levels(h)
         g, gw = gauss_legendre_01(order)
+        dt = np.diff(levels)
         xs, ws = [], []
         for lo in (0.0, np.pi / 4):
             th = lo + (np.pi / 4) * ((np.arange(n_th)[:, None] + g[None, :]) / n_th).ravel()
             wth = np.tile(gw / n_th, n_th) * (np.pi / 4)
-            t = ((np.arange(n_t)[:, None] + g[None, :]) / n_t).ravel()
-            wt = np.tile(gw / n_t, n_t)
+            t = (levels[:-1, None] + g[None, :] * dt[:, None]).ravel()
+            wt = (gw[None, :] * dt[:, None]).ravel()
             TH, T = np.meshgrid(th, t, indexing="ij")
             x, jac = self.map(TH.ravel(), T.ravel())
             xs.append(x)
             ws.append(np.outer(wth, wt).ravel() * jac)
         return np.vstack(xs), np.concatenate(ws)
 
+    def cell_quadrature(self, spacing: float, order: int) -> tuple[np.ndarray, np.ndarray, int]:
+        n_th = self._n_theta(spacing)
+        xs, ws = [], []
+        levels = self.radial_levels(spacing)
+        for lo in (0.0, np.pi / 4):  # th-cells never straddle pi/4 (n_th is even)
+            th_levels = lo + np.linspace(0, np.pi / 4, n_th // 2 + 1)
+            th, t, w = _cell_rule(th_levels, levels, order)
+            x, jac = self.map(th, t)
+            xs.append(x)
+            ws.append(w * jac)
+        return np.vstack(xs), np.concatenate(ws), n_th * (len(levels) - 1)
+
     def counts(self, spacing: float) -> tuple[int, int]:
-        n_th = 2 * max(1, int(round(self.width / spacing)))  # even: the corner (w, w) is a node
-        n_r = max(1, int(round((self.width - self.a) / spacing)))
-        return n_th, n_r
+        """Intervals in th (even: the corner (w, w) is a node) and in t (graded levels)."""
+        return self._n_theta(spacing), len(self.radial_levels(spacing)) - 1
+
+    def _n_theta(self, spacing: float) -> int:
+        return 2 * max(1, int(round(self.width / spacing)))
 
     def structured_grid(self, spacing: float) -> tuple[np.ndarray, np.ndarray]:
         n_th, n_r = self.counts(spacing)
-        TH, T = np.meshgrid(
-            np.linspace(0, np.pi / 2, n_th + 1), np.linspace(0, 1, n_r + 1), indexing="ij"
-        )
+        TH, T = np.meshgrid(np.linspace(0, np.pi / 2, n_th + 1), self.radial_levels(spacing), indexing="ij")
         x, _ = self.map(TH.ravel(), T.ravel())
         # th runs clockwise-positive against t (outwards): flip to keep cells counter-clockwise
         return x, _grid_cells(n_th, n_r)[:, ::-1]
+
+
+def _cell_rule(s_levels: np.ndarray, t_levels: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tensor Gauss rule on the parametric cells between the given levels: (s, t, w), shape (q,)."""
+    g, gw = gauss_legendre_01(order)
+    ds, dt = np.diff(s_levels), np.diff(t_levels)
+    s = (s_levels[:-1, None] + g[None, :] * ds[:, None]).ravel()
+    t = (t_levels[:-1, None] + g[None, :] * dt[:, None]).ravel()
+    ws = (gw[None, :] * ds[:, None]).ravel()
+    wt = (gw[None, :] * dt[:, None]).ravel()
+    S, T = np.meshgrid(s, t, indexing="ij")
+    return S.ravel(), T.ravel(), np.outer(ws, wt).ravel()
 
 
 def _triangle_rule(order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -70,7 +70,12 @@ def gauss_rule(
     cells: int | None = None,
     offset: float = 0.0,
     cell_size: float | None = None,
+    background: str = "auto",
 ) -> IntegrationRule:
+    """Gauss operators. ``background``: "grid" (regular cells over the bounding box, clipped),
+    "mesh" (the cells of the domain's mapped grid at the nodal spacing, exact geometry: they
+    follow graded node layouts such as the plate with a hole), or "auto" (mesh where the domain
+    has one and no cells/offset/cell_size are asked for)."""
     x0, y0, x1, y1 = domain.bbox
     if cell_size:
         size = (cell_size, cell_size)
@@ -78,7 +83,13 @@ def gauss_rule(
         size = ((x1 - x0) / cells, (y1 - y0) / cells)
     else:
         size = (nodes.spacing, nodes.spacing)
-    pts, wts, n_cells = gauss_points(domain, size, order, offset)
+    mapped = None
+    if background == "mesh" or (background == "auto" and not (cells or offset or cell_size)):
+        mapped = domain.cell_quadrature(nodes.spacing, order)
+    if mapped is not None:
+        pts, wts, n_cells = mapped
+    else:
+        pts, wts, n_cells = gauss_points(domain, size, order, offset)
     sh = shape_fn(pts, True)
     Bx, By = sh.gradient_matrices()
     dom = Operators(pts, wts, sh.matrix(), Bx, By)
@@ -88,4 +99,5 @@ def gauss_rule(
         bs = shape_fn(bp, True)
         bx, by = bs.gradient_matrices()
         boundary[name] = BoundaryOperators(bp, bw, bs.matrix(), bx, by, bn)
-    return IntegrationRule(dom, boundary, {"cells": n_cells, "points": len(pts), "order": order})
+    kind = "mesh" if mapped is not None else "grid"
+    return IntegrationRule(dom, boundary, {"background": kind, "cells": n_cells, "points": len(pts), "order": order})
