@@ -431,6 +431,26 @@ def test_evaluate_anywhere_linear_exact():
     assert sol.evaluate(x).shape == (len(x), 1) and sol.gradient(x).shape == (len(x), 1, 2)
 
 
+def test_triangle_mesh_file_nodes(tmp_path):
+    """A meshio triangle file: FEM uses its triangles as they are (P1 patch exact); Q1 refused."""
+    import meshio
+
+    pr = LinearElasticPatch({}, mat(0.3, "strain"))
+    pts = make_nodes(pr.domain, "perturbed", 0.25, jitter=0.3, seed=4).points
+    from fem_reference.mesh import delaunay_triangles
+
+    tris = delaunay_triangles(pts, pr.domain)
+    meshio.write(tmp_path / "m.vtu", meshio.Mesh(np.column_stack([pts, np.zeros(len(pts))]), [("triangle", tris)]))
+    nodes = make_nodes(pr.domain, "file", 0.25, file=str(tmp_path / "m.vtu"))
+    assert nodes.cells[0] == "triangle"
+    ctx = RunContext(scene=stand_in_scene(element="P1"), problem=pr, nodes=nodes)
+    sol = fem_reference.solve(ctx)
+    assert sol.mesh.t.shape[1] == len(tris)
+    assert max_rel_error(pr, sol, sol.nodes) < 1e-10
+    with pytest.raises(SceneError, match="triangle mesh file"):
+        fem_reference.solve(RunContext(scene=stand_in_scene(element="Q1"), problem=pr, nodes=nodes))
+
+
 def test_solution_shapes_and_visualisation():
     pr = LinearElasticPatch({}, mat())
     sol, _ = run(pr, "P2", "grid", 0.5)
@@ -489,4 +509,5 @@ def test_kirsch_hoop_stress():
     a = pr.domain.a
     s = pr.material.stress(sol.gradient(np.array([[0.0, a]])))[0]
     s_exact = pr.exact_stress(np.array([[0.0, a]]))[0]
-    assert abs(s[0, 0] - s_exact[0, 0]) < 0.02 * abs(s_exact[0, 0])
+    assert abs(s[0, 0] - s_exact[0, 0]) < 2e-3 * abs(s_exact[0, 0])
+    assert abs(s_exact[0, 0] - 3 * pr.sigma0) < 1e-12

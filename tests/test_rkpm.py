@@ -92,3 +92,85 @@ def test_gauss_stays_stable_and_only_dni_over_stiffens(mode_results):
         # strain; 1e-4 covers the reference rule's own integration error (Gauss 6 on h/2 cells)
         assert mode_results["scni", n]["energy_ratio_max"] < 1.0 + 1e-4
         assert mode_results["dni", n]["energy_ratio_max"] > 2.0
+
+
+def _errors(problem, hs, integration, basis=1, **options):
+    out = []
+    for h in hs:
+        scene = scene_from_dict({
+            "problem": {"name": problem},
+            "nodes": {"kind": "perturbed", "spacing": h, "jitter": 0.2, "seed": 1},
+            "method": {"name": "rkpm", "integration": integration, "basis": basis, "support": basis + 1.0, **options},
+            "outputs": {"norms": ["l2", "h1"], "vtu": False},
+        })
+        record = run_scene(scene)
+        assert record["status"] == "ok", record.get("error")
+        out.append([record["errors"]["l2"], record["errors"]["h1"]])
+    return np.array(out)
+
+
+def _slopes(hs, errors):
+    """Fitted log-log slopes over the three finest levels, (l2, h1)."""
+    return [np.polyfit(np.log(hs[-3:]), np.log(errors[-3:, j]), 1)[0] for j in (0, 1)]
+
+
+POISSON_H = [0.1, 0.05, 0.025, 0.0125]
+
+
+@pytest.mark.parametrize("integration,options", [("scni", {}), ("gauss", {"order": 4}), ("mscni", {})])
+def test_linear_basis_rates_on_perturbed_nodes_poisson(integration, options):
+    l2, h1 = _slopes(POISSON_H, _errors("poisson_nonsym", POISSON_H, integration, **options))
+    assert l2 == pytest.approx(2.0, abs=0.2) and h1 == pytest.approx(1.0, abs=0.2)
+
+
+def test_dni_loses_convergence_on_perturbed_nodes():
+    dni = _errors("poisson_nonsym", POISSON_H, "dni")
+    scni = _errors("poisson_nonsym", POISSON_H, "scni")
+    l2, h1 = _slopes(POISSON_H, dni)
+    # measured: DNI's errors stagnate (slopes about 0) at 1.9e-2 (L2) and 0.28 (H1), 250x and 30x SCNI's
+    assert l2 < 0.5 and h1 < 0.5
+    assert dni[-1, 0] > 50 * scni[-1, 0] and dni[-1, 1] > 10 * scni[-1, 1]
+
+
+def test_linear_basis_rates_timoshenko():
+    hs = [2.0, 1.0, 0.5, 0.25]
+    l2, h1 = _slopes(hs, _errors("timoshenko_beam", hs, "scni"))
+    assert l2 == pytest.approx(2.0, abs=0.2) and h1 == pytest.approx(1.0, abs=0.2)
+    hs = [4.0, 2.0, 1.0, 0.5]
+    l2, h1 = _slopes(hs, _errors("timoshenko_beam", hs, "gauss", order=4))
+    assert l2 == pytest.approx(2.0, abs=0.2) and h1 == pytest.approx(1.0, abs=0.2)
+
+
+def test_quadratic_basis_rates_with_gauss():
+    hs = [4.0, 2.0, 1.0, 0.5]
+    l2, h1 = _slopes(hs, _errors("timoshenko_beam", hs, "gauss", basis=2, order=5))
+    assert l2 == pytest.approx(3.0, abs=0.3) and h1 == pytest.approx(2.0, abs=0.3)
+    hs = [0.2, 0.1, 0.05, 0.025]
+    l2, h1 = _slopes(hs, _errors("poisson_nonsym", hs, "gauss", basis=2, order=8))
+    assert l2 == pytest.approx(3.0, abs=0.3) and h1 == pytest.approx(2.0, abs=0.3)
+
+
+def test_kirsch_hoop_stress_and_timoshenko_tip_with_scni():
+    kirsch = run_scene(scene_from_dict({
+        "problem": {"name": "plate_with_hole"}, "nodes": {"kind": "grid", "spacing": 0.25},
+        "method": {"name": "rkpm", "integration": "scni"}}))
+    assert kirsch["quantities"]["hoop_stress_max"]["rel_error"] < 0.05
+    beam = run_scene(scene_from_dict({
+        "problem": {"name": "timoshenko_beam"}, "nodes": {"kind": "grid", "spacing": 1.0},
+        "method": {"name": "rkpm", "integration": "scni"}}))
+    assert beam["quantities"]["tip_deflection"]["rel_error"] < 0.01
+
+
+def test_mscni_stability_ratio_stays_bounded():
+    from meshverify.modes import analyse_modes
+
+    ratios = []
+    for n in (11, 21, 41):
+        scene = scene_from_dict({"problem": {"name": "free_square"}, "nodes": {"kind": "grid", "spacing": 1 / (n - 1)},
+                                 "method": {"name": "rkpm", "integration": "mscni", "stabilization": 1.0}})
+        r = analyse_modes(scene, k=4)
+        assert r["n_spurious"] == 0 and r["energy_ratio_max"] < 1 + 1e-4
+        ratios.append(r["energy_ratio_min"])
+    # measured 0.62, 0.59, 0.58: bounded away from zero, where SCNI falls to 0.0067
+    assert min(ratios) > 0.5
+    assert np.polyfit(np.log([1 / 10, 1 / 20, 1 / 40]), np.log(ratios), 1)[0] < 0.1
