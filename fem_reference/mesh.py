@@ -128,7 +128,7 @@ def mesh_from_cells(points: np.ndarray, cells: tuple[str, np.ndarray] | None, do
         raise SceneError("method.element", element, ["P1", "P2"],
                          f"needs a quadrilateral mesh, and the nodes are {source}")
     if kind == "quad":
-        quads = np.asarray(cells[1], dtype=np.int64)
+        quads = np.array(cells[1], dtype=np.int64)  # a copy: the node set keeps its cells
         flip = _quad_area(points, quads) < 0
         quads[flip] = quads[flip][:, ::-1]
         if element in QUAD_ELEMENTS:
@@ -176,13 +176,13 @@ def part_facets(mesh: Mesh, domain: Domain, part: str, spacing: float | None = N
     A boundary facet is on the part when both end vertices are within tol_v of it and the
     midpoint of the chord within 0.1 x (facet length) + tol_v (the sag of a chord of an arc is
     L^2 / (8 r), well inside that for any sensible mesh; a chord cutting a corner between two
-    parts fails it). tol_v = 1e-6 * spacing (spacing defaults to the mean facet length).
+    parts fails it). tol_v = 1e-5 * spacing (spacing defaults to the mean facet length).
     """
     bf = mesh.boundary_facets()
     ends = mesh.doflocs[:, mesh.facets[:, bf]]  # (2, 2 ends, nbf)
     length = np.linalg.norm(ends[:, 1] - ends[:, 0], axis=0)
     h = float(np.mean(length)) if spacing is None else float(spacing)
-    tol = 1e-6 * h
+    tol = 1e-5 * h
     d0 = domain.part_distance(part, ends[:, 0].T)
     d1 = domain.part_distance(part, ends[:, 1].T)
     dm = domain.part_distance(part, 0.5 * (ends[:, 0] + ends[:, 1]).T)

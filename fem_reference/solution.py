@@ -25,7 +25,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 from skfem import Mesh
 from skfem.assembly import Dofs
-from skfem.element import Element
+from skfem.element import Element, ElementTriP1
 
 from meshverify.solution import Solution
 
@@ -72,7 +72,7 @@ class FemSolution(Solution):
         # geometry: element map F_e(X) = sum_g xg_g phi^geo_g(X)
         self._geo = mesh.elem()
         self._xg = mesh.doflocs[:, mesh.dofs.element_dofs]  # (2, ngeo, nel)
-        self._affine = type(self._geo).__name__ == "ElementTriP1"
+        self._affine = isinstance(self._geo, ElementTriP1)
         self._tri = mesh.t.shape[0] == 3
         self._ref_centre = np.array([1 / 3, 1 / 3]) if self._tri else np.array([0.5, 0.5])
         self._tree = cKDTree(mesh.doflocs[:, mesh.t].mean(axis=1).T)
@@ -97,7 +97,7 @@ class FemSolution(Solution):
     def evaluate(self, x: np.ndarray) -> np.ndarray:
         """u_h at arbitrary points x (m, 2) -> (m, ncomp)."""
         x = np.asarray(x, float).reshape(-1, 2)
-        t_all, X_all = self._locate(x)
+        t_all, X_all = self.locate(x)
         out = np.empty((self.n_components, len(x)))
         for s in range(0, len(x), CHUNK):  # loop over batches of 1e5 points, not over points
             t, X = t_all[s:s + CHUNK], X_all[:, s:s + CHUNK]
@@ -113,7 +113,7 @@ class FemSolution(Solution):
         grad u_h = sum_i U_i DF^{-T} grad_X phi_i, i.e. d u / d x_j = sum_b (d u / d X_b) (DF^{-1})_{bj}.
         """
         x = np.asarray(x, float).reshape(-1, 2)
-        t_all, X_all = self._locate(x)
+        t_all, X_all = self.locate(x)
         out = np.empty((len(x), self.n_components, 2))
         for s in range(0, len(x), CHUNK):
             t, X = t_all[s:s + CHUNK], X_all[:, s:s + CHUNK]
@@ -204,8 +204,6 @@ class FemSolution(Solution):
             t[s:s + CHUNK], X[:, s:s + CHUNK] = self._locate_chunk(x[s:s + CHUNK])
         self._cache = (x.copy(), t, X)
         return t, X
-
-    _locate = locate
 
     def _locate_chunk(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         m, nel = len(x), self._xg.shape[2]

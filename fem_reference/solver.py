@@ -196,9 +196,10 @@ def solve_on_mesh(
         selem = scalar_element(element)
         elem = selem if ncomp == 1 else ElementVector(selem)
         basis = Basis(mesh, elem, intorder=qorder)
-        comp = np.zeros(basis.N, dtype=np.int64)
-        for c, idx in enumerate(basis.split_indices() if ncomp > 1 else [np.arange(basis.N)]):
-            comp[idx] = c
+        comp = np.arange(basis.N) % ncomp  # skfem's ElementVector numbering is interleaved ...
+        if ncomp > 1 and not all(np.array_equal(idx, np.arange(c, basis.N, ncomp))
+                                 for c, idx in enumerate(basis.split_indices())):
+            raise RuntimeError("skfem's vector dof numbering is not interleaved")  # ... FemSolution relies on it
         facets = {bc.part: part_facets(mesh, problem.domain, bc.part, spacing) for bc in bcs}
         missing = [p for p, f in facets.items() if not len(f)]
         if missing:

@@ -364,10 +364,10 @@ def test_isoparametric_hole_keeps_quadratic_rate(element):
 def test_linear_elastic_patch_exact(plane, element, kind):
     pr = LinearElasticPatch({}, mat(0.3, plane))
     sol, _ = run(pr, element, kind, 0.25, jitter=0.3, seed=3)
-    assert max_rel_error(pr, sol, sol.nodes) < 1e-10
+    assert max_rel_error(pr, sol, sol.nodes) < 1e-12  # measured 1e-15 .. 3e-14
     x, _ = pr.domain.quadrature(0.5)
-    assert max_rel_error(pr, sol, x) < 1e-10
-    assert np.max(np.abs(sol.gradient(x) - pr.B)) < 1e-10 * np.abs(pr.B).max()
+    assert max_rel_error(pr, sol, x) < 1e-12
+    assert np.max(np.abs(sol.gradient(x) - pr.B)) < 1e-12 * np.abs(pr.B).max()
 
 
 @pytest.mark.parametrize("plane", ["stress", "strain"])

@@ -174,3 +174,27 @@ def test_mscni_stability_ratio_stays_bounded():
     # measured 0.62, 0.59, 0.58: bounded away from zero, where SCNI falls to 0.0067
     assert min(ratios) > 0.5
     assert np.polyfit(np.log([1 / 10, 1 / 20, 1 / 40]), np.log(ratios), 1)[0] < 0.1
+
+
+def test_modes_command_json_gives_the_same_numbers(cli, write_scene, mode_results):
+    scene = {"problem": {"name": "free_square"}, "nodes": {"kind": "grid", "spacing": 0.1},
+             "method": {"name": "rkpm", "integration": "scni", "support": 2.0}}
+    code, out, _ = cli("modes", write_scene(scene), "--json", "--k", "4")
+    assert code == 0
+    data = json.loads(out)
+    assert {"n_zero", "n_rigid", "n_spurious", "eigenvalues", "energy_ratio_min", "energy_ratio_max",
+            "energy_ratios"} <= set(data)
+    assert data["energy_ratio_min"] == pytest.approx(mode_results["scni", 11]["energy_ratio_min"], rel=1e-6)
+    assert data["n_spurious"] == 0
+
+
+def test_too_small_support_fails_the_run_with_a_diagnosis(cli, write_scene, tmp_path):
+    scene = {"problem": {"name": "poisson_sine"}, "nodes": {"kind": "grid", "spacing": 0.1},
+             "method": {"name": "rkpm", "integration": "scni", "basis": 2, "support": 1.2}}
+    code, out, _ = cli("run", write_scene(scene), "--out", tmp_path / "o")
+    assert code == 1
+    assert "RK moment matrix is singular or badly conditioned at point" in out
+    assert "it works here with supports scaled by" in out
+    record = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert record["status"] == "failed" and "neighbours within the support" in record["error"]
+    assert not (tmp_path / "o" / "fields.vtu").exists()

@@ -123,6 +123,27 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import bench_cases, format_bench, run_bench
+
+    sizes = [1e3, 4e3] if args.quick else [float(v) for v in args.sizes.split(",")]
+    integrations = [v.strip() for v in args.integrations.split(",")]
+    cases = bench_cases(sizes, integrations)
+
+    def progress(done: int, total: int, row: dict) -> None:
+        if not args.json:
+            print(f"  [{done}/{total}] {row['label']} {row['n_nodes']} nodes: {row['timings']['total']:.1f} s",
+                  file=sys.stderr, flush=True)
+
+    rows = run_bench(cases, progress)
+    if args.out:
+        from .run import write_json_atomic
+
+        write_json_atomic(Path(args.out) / "bench.json", rows)
+    print(json.dumps(rows, indent=2) if args.json else format_bench(rows))
+    return 0
+
+
 def _cmd_problems(args: argparse.Namespace) -> int:
     from .problems import available
 
@@ -181,6 +202,13 @@ def build_parser() -> argparse.ArgumentParser:
     md.add_argument("--out", help="write modes.json and lowest_mode.png here")
     md.add_argument("--json", action="store_true", help="print the result as JSON")
     md.set_defaults(func=_cmd_modes)
+    bn = sub.add_parser("bench", help="time RKPM phases next to scikit-fem P1/P2 at equal unknowns")
+    bn.add_argument("--sizes", default="1e4,1e5,2.5e5", help="node counts, comma-separated")
+    bn.add_argument("--integrations", default="scni,gauss,dni,mscni", help="RKPM integrations to time")
+    bn.add_argument("--quick", action="store_true", help="two small sizes (a smoke run)")
+    bn.add_argument("--out", help="write bench.json here")
+    bn.add_argument("--json", action="store_true", help="print the rows as JSON")
+    bn.set_defaults(func=_cmd_bench)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
     sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(

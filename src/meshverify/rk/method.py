@@ -237,10 +237,20 @@ def solve(ctx: RunContext) -> RKSolution:
     opts = ctx.options
     problem, nodes = ctx.problem, ctx.nodes
     h = nodes.spacing
-    shape_fn = shape_function_of(opts, nodes)
+    base_fn = shape_function_of(opts, nodes)
+    search: list[float] = []
+
+    def shape_fn(x, derivatives):
+        sh = base_fn(x, derivatives)
+        search.append(sh.search_time)
+        return sh
+
     integration = opts["integration"]
     with ctx.phase("shape"):
         rule = build_rule(opts, problem, nodes, shape_fn)
+    # report the neighbour search as its own phase
+    ctx.timings["neighbors"] += sum(search)
+    ctx.timings["shape"] -= sum(search)
     with ctx.phase("assemble"):
         K, f = assemble(rule, problem, opts["bc"], opts["beta"], h)
         if "gravity" in ctx.scene.effects:
@@ -252,7 +262,7 @@ def solve(ctx: RunContext) -> RKSolution:
         d = _solve_linear(K, f, opts["solver"])
     coeffs = d.reshape(problem.n_components, -1).T.copy()
     ctx.notes.append(f"integration {integration}: {rule.info}")
-    return RKSolution(nodes.points, coeffs, shape_fn, problem.domain)
+    return RKSolution(nodes.points, coeffs, base_fn, problem.domain)
 
 
 OPTIONS = {

@@ -19,6 +19,7 @@ the smallest support that works there. References: Liu, Jun & Zhang 1995; Chen, 
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,6 +57,8 @@ class RKShape:
     pairs: PairList
     phi: np.ndarray
     dphi: np.ndarray | None
+    #: seconds spent in the neighbour search
+    search_time: float = 0.0
 
     def matrix(self) -> sp.csr_matrix:
         """Sparse (m, n) matrix of phi_I(x_i): u_h(x_i) = (matrix() @ u)[i]."""
@@ -101,6 +104,41 @@ def _window(z: float, kind: int) -> tuple[float, float]:
     return 0.25 * (2.0 - q) ** 3, 2.0 * (-0.75 * (2.0 - q) ** 2)
 
 
+@njit(cache=True)
+def _invert(M: np.ndarray) -> tuple[np.ndarray, bool]:
+    """Gauss-Jordan inverse with partial pivoting; (inverse, False) if M is numerically singular
+    (numba cannot catch LinAlgError inside a parallel loop, so singularity is reported, not raised)."""
+    n = M.shape[0]
+    A = M.copy()
+    inv = np.eye(n)
+    scale = 0.0
+    for i in range(n):
+        scale = max(scale, abs(A[i, i]))
+    for col in range(n):
+        piv = col
+        for r in range(col + 1, n):
+            if abs(A[r, col]) > abs(A[piv, col]):
+                piv = r
+        if abs(A[piv, col]) <= 1e-14 * scale:
+            return inv, False
+        if piv != col:
+            for c in range(n):
+                A[col, c], A[piv, c] = A[piv, c], A[col, c]
+                inv[col, c], inv[piv, c] = inv[piv, c], inv[col, c]
+        p = A[col, col]
+        for c in range(n):
+            A[col, c] /= p
+            inv[col, c] /= p
+        for r in range(n):
+            if r != col:
+                f = A[r, col]
+                if f != 0.0:
+                    for c in range(n):
+                        A[r, c] -= f * A[col, c]
+                        inv[r, c] -= f * inv[col, c]
+    return inv, True
+
+
 @njit(parallel=True, cache=True)
 def _rk_kernel(points, nodes, a, indptr, cols, dist, exps, s, kind, derivatives, phi, dphi, cond):
     """Per point i (in parallel): moment matrix, its inverse, shape functions and gradients."""
@@ -144,7 +182,10 @@ def _rk_kernel(points, nodes, a, indptr, cols, dist, exps, s, kind, derivatives,
         if k < nb:
             cond[i] = np.inf
             continue
-        Minv = np.linalg.inv(M)
+        Minv, regular = _invert(M)
+        if not regular:
+            cond[i] = np.inf
+            continue
         n1 = 0.0
         ni = 0.0
         for v in range(nb):
@@ -191,7 +232,9 @@ def rk_shape_functions(
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(support, float), (len(nodes),)))
     s = float(scale if scale is not None else np.median(a))
     exps = monomial_exponents(order)
+    t0 = time.perf_counter()
     pairs = find_pairs(points, nodes, a)
+    search_time = time.perf_counter() - t0
     nnz = len(pairs.rows)
     phi = np.empty(nnz)
     dphi = np.empty((nnz, 2)) if derivatives else np.empty((0, 2))
@@ -203,7 +246,7 @@ def rk_shape_functions(
         cand = np.flatnonzero(bad)
         i = int(cand[np.argmax(np.where(np.isfinite(cond[cand]), cond[cand], np.inf))])
         _raise_singular(points, nodes, a, i, int(pairs.counts[i]), float(cond[i]), order, window_name, s)
-    return RKShape(pairs, phi, dphi if derivatives else None)
+    return RKShape(pairs, phi, dphi if derivatives else None, search_time)
 
 
 def _raise_singular(points, nodes, a, i, count, cond, order, window_name, s) -> None:
