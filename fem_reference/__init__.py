@@ -7,7 +7,7 @@ first time a FEM run (or a reference computation) actually happens.
 [method] keys of a scene with ``name = "fem"``:
 
 - ``element``: "P1" | "P2" (triangles) | "Q1" | "Q2" (quadrilaterals), default "P1";
-- ``solver``: "auto" | "direct" | "amg", default "auto" (direct SuperLU below 2e5 unknowns,
+- ``solver``: "auto" | "direct" | "amg", default "auto" (direct SuperLU below 1e6 unknowns,
   else pyamg smoothed aggregation + CG, relative tolerance 1e-10);
 - ``intorder``: quadrature degree, 0 = skfem's default (twice the element degree).
 
@@ -32,7 +32,7 @@ __all__ = ["OPTIONS", "register", "solve", "cooks_reference", "richardson"]
 OPTIONS: dict[str, Option] = {
     "element": Option("str", "P1", "finite element: P1/P2 triangles, Q1/Q2 quadrilaterals",
                       choices=("P1", "P2", "Q1", "Q2")),
-    "solver": Option("str", "auto", "linear solver: auto (direct below 2e5 unknowns, else AMG-CG), "
+    "solver": Option("str", "auto", "linear solver: auto (direct below 1e6 unknowns, else AMG-CG), "
                      "direct (SuperLU), amg (pyamg smoothed aggregation + CG, rtol 1e-10)",
                      choices=("auto", "direct", "amg")),
     "intorder": Option("int", 0, "quadrature degree; 0 = skfem's default (twice the element degree)",

@@ -56,7 +56,7 @@ if TYPE_CHECKING:
 
 __all__ = ["solve", "solve_on_mesh", "AUTO_DIRECT_LIMIT", "AMG_TOL", "scalar_element"]
 
-AUTO_DIRECT_LIMIT = 200_000
+AUTO_DIRECT_LIMIT = 1_000_000
 AMG_TOL = 1e-10
 AMG_MAXITER = 2000
 

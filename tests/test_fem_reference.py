@@ -511,3 +511,19 @@ def test_kirsch_hoop_stress():
     s_exact = pr.exact_stress(np.array([[0.0, a]]))[0]
     assert abs(s[0, 0] - s_exact[0, 0]) < 2e-3 * abs(s_exact[0, 0])
     assert abs(s_exact[0, 0] - 3 * pr.sigma0) < 1e-12
+
+
+def test_cooks_membrane_against_published_and_extrapolated_reference():
+    """P2 and Q2 on a fine grid: within 0.5 % of the published 23.96 and of fem_reference's own
+    extrapolated reference (which the problem module quotes); a short refinement sequence
+    extrapolates to that reference within 0.05 %."""
+    from meshverify.problems.cooks_membrane import PUBLISHED_UY, REFERENCE_UY
+
+    ref = fem_reference.cooks_reference(levels=(16, 32, 64))
+    for element in ("P2", "Q2"):
+        finest = ref[element]["uy"][-1]
+        assert finest == pytest.approx(PUBLISHED_UY, rel=5e-3)
+        assert finest == pytest.approx(REFERENCE_UY, rel=5e-3)
+        assert ref[element]["extrapolated"]["value"] == pytest.approx(REFERENCE_UY, rel=5e-4)
+        # the sequence converges monotonically from below towards the reference
+        assert ref[element]["uy"][0] < ref[element]["uy"][1] < finest < REFERENCE_UY

@@ -308,9 +308,9 @@ def test_cooks_membrane_geometry_load_and_reference():
         pts, n, _ = p.domain.boundary_quadrature(part, 5.0)
         assert bcs[part].kind == "neumann" and np.all(bcs[part].value(pts, n) == 0)
     (q,) = p.quantities()
-    assert q.name == "uy_mid_right" and q.reference == REFERENCE_UY == 23.96 and q.source
+    assert q.name == "uy_mid_right" and q.reference == REFERENCE_UY == 23.9677 and q.source
     p2 = make_problem("cooks_membrane", {"F": 2.0})
-    assert p2.quantities()[0].reference == pytest.approx(2 * 23.96)
+    assert p2.quantities()[0].reference == pytest.approx(2 * 23.9677)
     with pytest.raises(NotImplementedError):
         p.exact_u(np.zeros((1, 2)))
 

@@ -297,10 +297,10 @@ class QuarterPlateWithHole(Domain):
     hole (0,a)->(a,0). Interior points are x = r (cos th, sin th) with th in [0, pi/2] and
     r = a + t (R(th) - a), R(th) = w / max(cos th, sin th); the area element is r (R - a) dth dt.
 
-    The structured grid is graded in t: square cells at the hole (radial step = a dth), growing
-    geometrically (ratio <= 1.15) to the nominal spacing, so that meshfree supports see nearly
-    isotropic node spacing everywhere (a uniform t-grid gives 6:1 cells at the hole, on which RK
-    stresses at the hole oscillate). Quadrature sub-cells follow the same levels.
+    The structured grid is graded in t: log-polar (square cells, radial step r dth) near the hole
+    up to the nominal spacing, so that meshfree supports see nearly isotropic node spacing
+    everywhere (a uniform t-grid gives 6:1 cells at the hole, on which RK stresses at the hole
+    oscillate). Quadrature sub-cells follow the same levels.
     """
 
     def __init__(self, a: float, width: float):
@@ -326,16 +326,20 @@ class QuarterPlateWithHole(Domain):
         return x, r * (R - self.a)
 
     def radial_levels(self, spacing: float) -> np.ndarray:
-        """Graded levels 0 = t_0 < ... < t_n = 1 of the structured grid (see class doc)."""
-        n_th = self._n_theta(spacing)
-        length = self.width - self.a  # the shortest ray (th = 0)
-        step = min(self.a * (np.pi / 2) / n_th, spacing)
-        steps = []
-        while sum(steps) < length:
-            steps.append(step)
-            step = min(step * 1.15, spacing)
-        steps = np.asarray(steps) * (length / sum(steps))
-        return np.concatenate([[0.0], np.cumsum(steps) / length])
+        """Graded levels 0 = t_0 < ... < t_n = 1 of the structured grid (see class doc).
+
+        Log-polar near the hole: the radial step at radius r is min(r dth, spacing) (square cells),
+        so every cell shrinks with the spacing and refinement studies keep their rates.
+        """
+        dth = (np.pi / 2) / self._n_theta(spacing)
+        r = [self.a]
+        while r[-1] < self.width - 1e-12 * self.width:
+            r.append(r[-1] + min(r[-1] * dth, spacing))
+        r = np.asarray(r)
+        if len(r) > 2 and (r[-1] - self.width) > 0.5 * (r[-1] - r[-2]):
+            r = r[:-1]  # drop a last step that would overshoot by more than half of itself
+        t = (r - self.a) / (r[-1] - self.a)
+        return t
 
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
         # two patches th in [0, pi/4] and [pi/4, pi/2], where R(th) is smooth

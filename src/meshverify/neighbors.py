@@ -36,9 +36,10 @@ class PairList:
 
 
 def find_pairs(points: np.ndarray, nodes: np.ndarray, radius: float | np.ndarray) -> PairList:
-    """All pairs with |x_i - x_I| < radius_I (a scalar or one radius per node, shape (n,)).
+    """All pairs with |x_i - x_I| <= radius_I (a scalar or one radius per node, shape (n,)).
 
-    points: (m, d) evaluation points; nodes: (n, d). Pairs are sorted by point, then node.
+    points: (m, d) evaluation points; nodes: (n, d). Pairs are grouped by point (CSR); pairs at
+    exactly the support radius carry zero weight in every window.
     """
     points = np.atleast_2d(np.asarray(points, float))
     nodes = np.atleast_2d(np.asarray(nodes, float))
@@ -46,11 +47,12 @@ def find_pairs(points: np.ndarray, nodes: np.ndarray, radius: float | np.ndarray
     r_max = float(radius_arr.max())
     tp, tn = cKDTree(points), cKDTree(nodes)
     sdm = tp.sparse_distance_matrix(tn, r_max, output_type="ndarray")
-    rows, cols, dist = sdm["i"].astype(np.int64), sdm["j"].astype(np.int64), sdm["v"]
-    keep = dist < radius_arr[cols]
-    rows, cols, dist = rows[keep], cols[keep], dist[keep]
-    order = np.lexsort((cols, rows))
-    rows, cols, dist = rows[order], cols[order], dist[order]
+    rows, cols, dist = sdm["i"], sdm["j"], sdm["v"]
+    if radius_arr.min() < r_max:  # per-node radii: keep the pairs inside each node's own support
+        keep = dist < radius_arr[cols]
+        rows, cols, dist = rows[keep], cols[keep], dist[keep]
+    order = np.argsort(rows, kind="stable")
+    rows, cols, dist = rows[order].astype(np.int64), cols[order].astype(np.int64), dist[order]
     indptr = np.zeros(len(points) + 1, np.int64)
     indptr[1:] = np.cumsum(np.bincount(rows, minlength=len(points)))
     return PairList(indptr, rows, cols, dist, len(points), len(nodes))

@@ -16,7 +16,7 @@ import numpy as np
 import shapely
 
 from .errors import SceneError
-from .geometry import Domain
+from .geometry import Domain, QuadDomain
 
 __all__ = ["NodeSet", "make_nodes", "NODE_KINDS"]
 
@@ -129,9 +129,14 @@ def make_nodes(
             if quads is not None:
                 cells = ("quad", quads)
         elif kind == "random":
-            n_inner = int((~on_bnd).sum())
-            inner = _random_interior(domain, n_inner, spacing, rng, fixed=points[on_bnd])
-            points = np.vstack([points[on_bnd], inner])
+            if isinstance(domain, QuadDomain):
+                boundary, n_inner = points[on_bnd], int((~on_bnd).sum())  # as many nodes as the grid
+            else:  # graded or irregular layouts: about one node per spacing^2
+                boundary = domain.boundary_points(spacing)
+                perimeter = sum(c.length for c in domain.parts.values())
+                n_inner = max(0, int(round(domain.area / spacing**2 - 0.5 * perimeter / spacing)))
+            inner = _random_interior(domain, n_inner, spacing, rng, fixed=boundary)
+            points = np.vstack([boundary, inner])
         elif quads is not None:
             cells = ("quad", quads)
     elif kind == "file":
@@ -174,7 +179,8 @@ def _random_interior(
         keep[pairs.max(axis=1) if len(pairs) else []] = False
         accepted = np.vstack([accepted, cand[keep][:need]])
     else:
-        raise ValueError(f"could not place {n} random nodes {r:g} apart")
+        raise SceneError("nodes.spacing", spacing, "a spacing at which random nodes fit the domain",
+                         f"leaves no room for {n} random nodes {r:g} apart")
     return accepted[n_fixed:]
 
 

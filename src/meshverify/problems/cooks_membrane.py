@@ -8,8 +8,11 @@ thickness. No closed-form solution (``has_exact = False``); the quantity of inte
 displacement u_y at the middle of the loaded edge (48, 52).
 
 References: R. D. Cook 1974, "Improved two-dimensional finite element", J. Struct. Div. ASCE 100;
-Zienkiewicz & Taylor 2000, "The Finite Element Method", vol. 1. ``REFERENCE_UY`` is the published
-value the project quotes for now; the FEM-extrapolated value from fem_reference replaces it.
+Zienkiewicz & Taylor 2000, "The Finite Element Method", vol. 1. ``REFERENCE_UY`` is the value the
+methods are measured against: fem_reference's own Richardson extrapolation of P2 and Q2 sequences
+(``fem_reference.cooks_reference``: n x n grids up to 256 (P2) and 512 (Q2), observed order 1.35
+from the corner singularities; P2 and Q2 extrapolate to 23.96774 within 2e-6). The published
+23.96 (``PUBLISHED_UY``) is the same value rounded; tests/test_fem_reference.py re-checks both.
 """
 
 from __future__ import annotations
@@ -25,9 +28,10 @@ from .base import BoundaryCondition, Problem, Quantity, register_problem
 __all__ = ["CooksMembrane", "REFERENCE_UY", "VERTICES"]
 
 #: u_y at (48, 52) for F = 1, E = 1, nu = 1/3, plane stress (scaled linearly with F / E)
-REFERENCE_UY = 23.96
-REFERENCE_SOURCE = ("published (Cook 1974 / Zienkiewicz-Taylor); to be replaced by fem_reference's "
-                    "extrapolated value")
+REFERENCE_UY = 23.9677
+PUBLISHED_UY = 23.96
+REFERENCE_SOURCE = ("fem_reference.cooks_reference: Richardson extrapolation of P2/Q2 refinement "
+                    "(P2 to 256^2: 23.967741, Q2 to 512^2: 23.967741); published value 23.96")
 
 VERTICES = ((0.0, 0.0), (48.0, 44.0), (48.0, 60.0), (0.0, 44.0))
 LOADED_EDGE_LENGTH = 16.0

@@ -162,7 +162,7 @@ def assemble(rule: IntegrationRule, problem, bc: str = "nitsche", beta0: float =
 
 def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
     n = K.shape[0]
-    if solver == "amg" or (solver == "auto" and n > 200_000):
+    if solver == "amg" or (solver == "auto" and n > 1_000_000):
         import pyamg
 
         ml = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500)
@@ -172,7 +172,8 @@ def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
             raise SolveError(f"AMG-CG did not converge: relative residual {residuals[-1] / residuals[0]:.2e} "
                              f"after {len(residuals)} iterations (try method.solver = 'direct')")
         return x
-    lu = spla.splu(K.tocsc())
+    # minimum degree on A^T + A: RK stiffness is symmetric; 2x faster than COLAMD on it
+    lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
     return lu.solve(f)
 
 
@@ -280,7 +281,7 @@ OPTIONS = {
     "stabilization": Option("float", 1.0, "sub-cell stabilisation alpha of modified SCNI (mscni)", low=0.0),
     "bc": Option("str", "nitsche", "essential boundary conditions", choices=("nitsche", "penalty")),
     "beta": Option("float", 100.0, "Nitsche/penalty parameter beta0 (beta = beta0 E / h)", low=0.0),
-    "solver": Option("str", "auto", "linear solver (auto: direct up to 2e5 dofs, else AMG-CG)",
+    "solver": Option("str", "auto", "linear solver (auto: direct up to 1e6 dofs, else AMG-CG)",
                      choices=("auto", "direct", "amg")),
 }
 
