@@ -311,7 +311,9 @@ def test_cooks_membrane_geometry_load_and_reference():
     assert q.name == "uy_mid_right" and q.reference == REFERENCE_UY == 23.9677 and q.source
     p2 = make_problem("cooks_membrane", {"F": 2.0})
     assert p2.quantities()[0].reference == pytest.approx(2 * 23.9677)
-    with pytest.raises(NotImplementedError):
+    from meshverify.errors import MeshverifyError
+
+    with pytest.raises(MeshverifyError, match="problem 'cooks_membrane' has no exact solution"):
         p.exact_u(np.zeros((1, 2)))
 
 

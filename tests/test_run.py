@@ -62,18 +62,17 @@ def test_gravity_runs_only_when_declared(base_scene):
     assert heavy["n_dof"] == plain["n_dof"]
 
 
-def test_failed_solve_is_recorded_not_raised(base_scene, tmp_path):
+def test_near_incompressible_stays_finite_p1_locks_q2_does_not(base_scene):
+    """nu = 0.4999 in plane strain: a hard case that must stay finite. P1 triangles lock (the tip
+    deflects 90 % too little: measured L2 error 0.88 at h = 3), Q2 stays within 1e-3."""
     from meshverify.run import run_scene
     from meshverify.scene import scene_from_dict
 
-    base_scene["material"]["nu"] = 0.4999999999
-    base_scene["material"]["plane"] = "strain"
-    record = run_scene(scene_from_dict(base_scene), tmp_path / "o")
-    # near-incompressible P1 locks but must not produce NaNs: either a finite (locked) answer or a
-    # clear failure
-    assert record["status"] in ("ok", "failed")
-    if record["status"] == "ok":
-        assert np.isfinite(record["errors"]["l2"])
-    else:
-        assert record["error"]
-    assert (tmp_path / "o" / "result.json").exists()
+    base_scene["material"].update(nu=0.4999, plane="strain")
+    base_scene["nodes"]["spacing"] = 3.0
+    p1 = run_scene(scene_from_dict(base_scene))
+    assert p1["status"] == "ok" and np.isfinite(p1["errors"]["l2"])
+    assert p1["errors"]["l2"] > 0.5 and p1["quantities"]["tip_deflection"]["rel_error"] > 0.5
+    base_scene["method"]["element"] = "Q2"
+    q2 = run_scene(scene_from_dict(base_scene))
+    assert q2["quantities"]["tip_deflection"]["rel_error"] < 1e-3 and q2["errors"]["l2"] < 1e-3

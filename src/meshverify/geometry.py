@@ -13,6 +13,7 @@ Every method, the FEM reference and the error norms see the same geometry throug
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -129,7 +130,7 @@ class Arc:
 Curve = Segment | Arc
 
 
-class Domain:
+class Domain(ABC):
     """A 2D domain bounded by one counter-clockwise loop of named parts.
 
     Subclasses give the interior quadrature and the structured node layout; everything on the
@@ -210,20 +211,20 @@ class Domain:
         return None
 
     # ---- to be given by subclasses --------------------------------------------------------
+    @abstractmethod
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
         """Interior rule: points (nq, 2), weights (nq,), sub-cells of size about h."""
-        raise NotImplementedError  # abstract: every concrete domain below defines it
 
     def structured_points(self, spacing: float) -> np.ndarray:
         """A mapped grid of nodes with about ``spacing`` between neighbours, shape (n, 2)."""
         return self.structured_grid(spacing)[0]
 
+    @abstractmethod
     def structured_grid(self, spacing: float) -> tuple[np.ndarray, np.ndarray | None]:
         """Nodes (n, 2) and quadrilateral cells (nc, 4, counter-clockwise) of the mapped grid.
 
         Cells are None where the layout is not a mapped grid (general polygons).
         """
-        raise NotImplementedError  # abstract: every concrete domain below defines it
 
 
 def _grid_cells(n0: int, n1: int) -> np.ndarray:

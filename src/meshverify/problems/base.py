@@ -11,12 +11,14 @@ Conventions: points ``x`` have shape (n, 2); scalar problems (Poisson, -div(grad
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
+from ..errors import MeshverifyError
 from ..geometry import Domain
 from ..material import Material
 from ..schema import Option
@@ -62,7 +64,7 @@ class Quantity:
         return {"value": value, "reference": float(self.reference), "rel_error": float(rel)}
 
 
-class Problem:
+class Problem(ABC):
     """Base class; subclasses set the class attributes and implement the hooks below."""
 
     #: registry name, used in scene files
@@ -109,21 +111,25 @@ class Problem:
         raise AttributeError(item)
 
     # ---- hooks -----------------------------------------------------------------------------
+    @abstractmethod
     def build_domain(self) -> Domain:
-        raise NotImplementedError  # abstract: every problem defines its domain
+        """The problem's domain (built once per instance)."""
 
     def body_force(self, x: np.ndarray) -> np.ndarray:
         """Source f (Poisson) or body force b (elasticity), (n, ncomp). Default zero."""
         return np.zeros((len(x), self.n_components))
 
+    @abstractmethod
     def boundary_conditions(self) -> list[BoundaryCondition]:
-        raise NotImplementedError  # abstract: every problem defines its boundary data
+        """Dirichlet and Neumann data, one entry per boundary part that carries data."""
 
     def exact_u(self, x: np.ndarray) -> np.ndarray:
-        raise NotImplementedError(f"problem {self.name!r} has no exact solution")
+        """Exact field (n, ncomp); problems without one (``has_exact = False``) say so."""
+        raise MeshverifyError(f"problem {self.name!r} has no exact solution")
 
     def exact_grad(self, x: np.ndarray) -> np.ndarray:
-        raise NotImplementedError(f"problem {self.name!r} has no exact solution")
+        """Exact gradient (n, ncomp, 2)."""
+        raise MeshverifyError(f"problem {self.name!r} has no exact solution")
 
     def exact_stress(self, x: np.ndarray) -> np.ndarray:
         """Cauchy stress (n, 2, 2) of the exact field (elasticity)."""
