@@ -63,13 +63,17 @@ def error_norms(
     for start in range(0, len(x), chunk):
         xs, ws = x[start:start + chunk], w[start:start + chunk]
         u = problem.exact_u(xs)
-        e = u - solution.evaluate(xs)
+        if need_grad:
+            uh, gh = solution.evaluate_and_gradient(xs)
+        else:
+            uh = solution.evaluate(xs)
+        e = u - uh
         sums["e0"] += float(np.dot(ws, np.sum(e * e, axis=1)))
         sums["u0"] += float(np.dot(ws, np.sum(u * u, axis=1)))
         max_abs = max(max_abs, float(np.max(np.linalg.norm(e, axis=1))))
         if need_grad:
             g = problem.exact_grad(xs)
-            ge = g - solution.gradient(xs)
+            ge = g - gh
             sums["e1"] += float(np.dot(ws, np.sum(ge * ge, axis=(1, 2))))
             sums["u1"] += float(np.dot(ws, np.sum(g * g, axis=(1, 2))))
             if problem.kind == "elasticity":

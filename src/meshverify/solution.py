@@ -39,6 +39,10 @@ class Solution(ABC):
     @abstractmethod
     def gradient(self, x: np.ndarray) -> np.ndarray: ...
 
+    def evaluate_and_gradient(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Both at once; methods whose evaluation shares work between the two override this."""
+        return self.evaluate(x), self.gradient(x)
+
     def visualisation(self) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
         """Points (p, 2) and meshio cell blocks for fields.vtu; default: the nodes as vertices."""
         n = len(self.nodes)

@@ -63,12 +63,20 @@ class RKSolution(Solution):
         return np.vstack(out) if out else np.zeros((0, self.n_components))
 
     def gradient(self, x: np.ndarray) -> np.ndarray:
+        return self.evaluate_and_gradient(x)[1]
+
+    def evaluate_and_gradient(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """u_h (m, ncomp) and grad u_h (m, ncomp, 2) from one shape-function evaluation."""
         x = np.asarray(x, float)
-        out = []
+        vals, grads = [], []
         for i in range(0, len(x), self._chunk):
-            Dx, Dy = self._shape_fn(x[i:i + self._chunk], True).gradient_matrices()
-            out.append(np.stack([Dx @ self._coeffs, Dy @ self._coeffs], axis=2))
-        return np.concatenate(out) if out else np.zeros((0, self.n_components, 2))
+            sh = self._shape_fn(x[i:i + self._chunk], True)
+            Dx, Dy = sh.gradient_matrices()
+            vals.append(sh.matrix() @ self._coeffs)
+            grads.append(np.stack([Dx @ self._coeffs, Dy @ self._coeffs], axis=2))
+        if not vals:
+            return np.zeros((0, self.n_components)), np.zeros((0, self.n_components, 2))
+        return np.vstack(vals), np.concatenate(grads)
 
     def visualisation(self):
         from scipy.spatial import Delaunay
@@ -110,12 +118,22 @@ def _traction_operators(bops, problem) -> list[sp.csr_matrix]:
 
 
 def stiffness(ops: Operators, problem) -> sp.csr_matrix:
-    """K = sum_q w_q B_q^T D B_q, i.e. sum_ab D_ab E_a^T W E_b, shape (ndof, ndof)."""
-    W = sp.diags(ops.weights)
-    E = _voigt_operators(ops, problem.n_components)
+    """K = sum_q w_q B_q^T D B_q, shape (ndof, ndof), from three n x n products.
+
+    With G_ab = B_a^T W B_b (a, b in {x, y}) and isotropic D (D00 = D11 = lam + 2 mu,
+    D01 = lam, D22 = mu): K_xx = D00 G_xx + D22 G_yy, K_yy = D11 G_yy + D22 G_xx,
+    K_xy = D01 G_xy + D22 G_yx = K_yx^T. Poisson: K = G_xx + G_yy.
+    """
+    WBx = sp.diags(ops.weights) @ ops.Bx
+    WBy = sp.diags(ops.weights) @ ops.By
+    Gxx, Gyy, Gxy = ops.Bx.T @ WBx, ops.By.T @ WBy, ops.Bx.T @ WBy
+    if problem.n_components == 1:
+        return sp.csr_matrix(Gxx + Gyy)
     D = _D(problem)
-    return sp.csr_matrix(sum(D[a, b] * (E[a].T @ W @ E[b]) for a in range(len(E)) for b in range(len(E))
-                             if D[a, b] != 0))
+    Kxx = D[0, 0] * Gxx + D[2, 2] * Gyy
+    Kyy = D[1, 1] * Gyy + D[2, 2] * Gxx
+    Kxy = D[0, 1] * Gxy + D[2, 2] * Gxy.T
+    return sp.bmat([[Kxx, Kxy], [Kxy.T, Kyy]], format="csr")
 
 
 def mass(ops: Operators, problem) -> sp.csr_matrix:
@@ -172,6 +190,15 @@ def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
             raise SolveError(f"AMG-CG did not converge: relative residual {residuals[-1] / residuals[0]:.2e} "
                              f"after {len(residuals)} iterations (try method.solver = 'direct')")
         return x
+    if solver in ("auto", "pardiso"):
+        try:  # optional: MKL PARDISO (nested dissection), 2.6x faster than SuperLU at 2e5 dofs
+            import pypardiso
+        except ImportError:
+            if solver == "pardiso":
+                raise SolveError("method.solver = 'pardiso' needs the optional package pypardiso "
+                                 "(pip install -e '.[fast]')") from None
+        else:
+            return pypardiso.spsolve(K.tocsr(), f)
     # minimum degree on A^T + A: RK stiffness is symmetric; 2x faster than COLAMD on it
     lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
     return lu.solve(f)
@@ -281,8 +308,8 @@ OPTIONS = {
     "stabilization": Option("float", 1.0, "sub-cell stabilisation alpha of modified SCNI (mscni)", low=0.0),
     "bc": Option("str", "nitsche", "essential boundary conditions", choices=("nitsche", "penalty")),
     "beta": Option("float", 100.0, "Nitsche/penalty parameter beta0 (beta = beta0 E / h)", low=0.0),
-    "solver": Option("str", "auto", "linear solver (auto: direct up to 1e6 dofs, else AMG-CG)",
-                     choices=("auto", "direct", "amg")),
+    "solver": Option("str", "auto", "linear solver (auto: PARDISO if installed, else SuperLU, up to 1e6 dofs; "
+                     "then AMG-CG)", choices=("auto", "direct", "pardiso", "amg")),
 }
 
 register_method(Method(
