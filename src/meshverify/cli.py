@@ -144,6 +144,37 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_study(args: argparse.Namespace) -> int:
+    from .studies import load_study, run_study
+
+    study = load_study(args.study, quick=args.quick)
+    print(f"study    {study.name}: {len(study.runs)} runs ({study.kind})" +
+          (f"; {study.duration}" if study.duration else ""), file=sys.stderr)
+    summary = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, force=args.force,
+                        progress=not args.no_progress, command="meshverify " + " ".join(sys.argv[1:]))
+    print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
+          f"wrote {args.out}/results.parquet")
+    if not args.no_report:
+        return _render(args.out)
+    return 0
+
+
+def _render(out: str) -> int:
+    from .report import render_report
+
+    paths = render_report(Path(out))
+    print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    folder = Path(args.dir)
+    if not (folder / "results.parquet").is_file() or not (folder / "study.json").is_file():
+        raise MeshverifyError(f"{str(folder)!r} holds no study results (results.parquet and study.json); "
+                              "run `meshverify study STUDY.toml --out DIR` first")
+    return _render(args.dir)
+
+
 def _cmd_problems(args: argparse.Namespace) -> int:
     from .problems import available
 
@@ -209,6 +240,19 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--out", help="write bench.json here")
     bn.add_argument("--json", action="store_true", help="print the rows as JSON")
     bn.set_defaults(func=_cmd_bench)
+    st = sub.add_parser("study", help="run a study (sweeps over a base scene) and render its report")
+    st.add_argument("study", help="study file (TOML)")
+    st.add_argument("--out", required=True, help="output folder (results are cached there)")
+    st.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
+    st.add_argument("--scheduler", help="Dask scheduler address, or 'local' for a LocalCluster")
+    st.add_argument("--force", action="store_true", help="recompute runs whose results exist")
+    st.add_argument("--quick", action="store_true", help="the study's quick variant")
+    st.add_argument("--no-report", action="store_true", help="skip the report")
+    st.add_argument("--no-progress", action="store_true", help="no progress bar")
+    st.set_defaults(func=_cmd_study)
+    rp = sub.add_parser("report", help="render report.md, index.html and figures from a study folder")
+    rp.add_argument("dir", help="study output folder")
+    rp.set_defaults(func=_cmd_report)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
     sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(

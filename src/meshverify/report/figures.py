@@ -1,0 +1,223 @@
+"""Figures of a study report (matplotlib, Agg backend, imported inside each function).
+
+Every function draws one PNG from numbers already computed (see ``analysis``) and returns its path.
+Curves keep one colour per curve name across all figures (``colours``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from .analysis import PHASES, fit_slope, pareto_front
+
+__all__ = [
+    "colours",
+    "convergence_figure",
+    "cost_figure",
+    "phase_figure",
+    "patch_figure",
+    "modes_figure",
+]
+
+_DPI = 100
+_MARKERS = "osD^vP*Xh<>"
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, path: Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=_DPI, bbox_inches="tight")
+    _plt().close(fig)
+    return path
+
+
+def colours(curves: Sequence[str]) -> dict[str, Any]:
+    """A fixed colour (tab10, then tab20) for each curve name, in the given order."""
+    import matplotlib
+
+    cmap = matplotlib.colormaps["tab10" if len(curves) <= 10 else "tab20"]
+    return {c: cmap(i % cmap.N) for i, c in enumerate(curves)}
+
+
+def _slope_text(x: np.ndarray, y: np.ndarray) -> str:
+    p = fit_slope(x, y)
+    if np.isnan(p):
+        return "needs >= 2 levels"
+    p3 = fit_slope(x, y, finest=3)
+    return f"slope {p:.2f} (finest 3: {p3:.2f})" if np.unique(x[np.isfinite(x)]).size > 3 else f"slope {p:.2f}"
+
+
+def _slope_marker(ax, x0: float, y0: float, rate: float, colour: Any, below: bool = True) -> None:
+    """Triangle of slope ``rate`` in log-log: corners (x0, y), (2 x0, y), (2 x0, y 2^rate), y under the point."""
+    y = y0 * (0.45 if below else 2.2)
+    x1 = 2.0 * x0
+    y1 = y * 2.0**rate
+    ax.plot([x0, x1, x1, x0], [y, y, y1, y], color=colour, lw=1.0, ls="--")
+    ax.text(x1 * 1.05, np.sqrt(y * y1), f"{rate:g}", color=colour, fontsize=8, va="center")
+
+
+def convergence_figure(
+    curves: Mapping[str, pd.DataFrame],
+    norm: str,
+    expected: Mapping[str, float],
+    path: Path,
+    colour: Mapping[str, Any],
+) -> Path:
+    """Left: relative error in ``norm`` against node spacing h; right: against n_dof (log-log).
+
+    One line per curve (ok runs, sorted by h), the legend gives the slope fitted over all levels and
+    over the three finest (np.polyfit of log err on log h; against n_dof the slope is about -p/d).
+    A dashed triangle under a curve's finest point shows the expected slope where the study gives one.
+    ``curves[name]`` has columns h, n_dof, err.
+    """
+    plt = _plt()
+    fig, (ax_h, ax_n) = plt.subplots(1, 2, figsize=(11, 4.2))
+    for i, (name, d) in enumerate(curves.items()):
+        c, m = colour[name], _MARKERS[i % len(_MARKERS)]
+        dh = d[np.isfinite(d["h"]) & (d["h"] > 0) & (d["err"] > 0)].sort_values("h")
+        if len(dh):
+            ax_h.loglog(dh["h"], dh["err"], marker=m, color=c, label=f"{name}: {_slope_text(dh['h'].values, dh['err'].values)}")
+            rate = expected.get(name)
+            if rate is not None and np.isfinite(rate):
+                _slope_marker(ax_h, float(dh["h"].iloc[0]), float(dh["err"].iloc[0]), float(rate), c)
+        dn = d[np.isfinite(d["n_dof"]) & (d["n_dof"] > 0) & (d["err"] > 0)].sort_values("n_dof")
+        if len(dn):
+            p = fit_slope(dn["n_dof"].values, dn["err"].values)
+            txt = "needs >= 2 levels" if np.isnan(p) else f"slope {p:.2f}"
+            ax_n.loglog(dn["n_dof"], dn["err"], marker=m, color=c, label=f"{name}: {txt}")
+    ax_h.set_xlabel("node spacing h")
+    ax_n.set_xlabel("degrees of freedom n_dof")
+    for ax in (ax_h, ax_n):
+        ax.set_ylabel(f"relative error ({norm})")
+        ax.grid(True, which="both", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
+    ax_h.set_title(f"{norm} error vs h (dashed triangles: expected slope)")
+    ax_n.set_title(f"{norm} error vs n_dof")
+    return _save(fig, path)
+
+
+def cost_figure(
+    curves: Mapping[str, pd.DataFrame],
+    norm: str,
+    path: Path,
+    colour: Mapping[str, Any],
+) -> Path:
+    """Relative error in ``norm`` against total wall time per run (log-log), one line per curve.
+
+    Runs on the Pareto front (no other run, of any curve, is both faster and more accurate) are
+    ringed in black and joined by a black staircase: the cheapest way to each accuracy in this study.
+    ``curves[name]`` has columns t_total, err.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    all_t, all_e = [], []
+    for i, (name, d) in enumerate(curves.items()):
+        d = d[(d["t_total"] > 0) & (d["err"] > 0)].sort_values("t_total")
+        if not len(d):
+            continue
+        ax.loglog(d["t_total"], d["err"], marker=_MARKERS[i % len(_MARKERS)], color=colour[name], label=name)
+        all_t += list(d["t_total"])
+        all_e += list(d["err"])
+    t, e = np.asarray(all_t), np.asarray(all_e)
+    if t.size:
+        front = pareto_front(t, e)
+        order = np.argsort(t[front])
+        ft, fe = t[front][order], e[front][order]
+        ax.step(ft, fe, where="post", color="k", lw=1.0, alpha=0.7)
+        ax.scatter(ft, fe, s=110, facecolors="none", edgecolors="k", linewidths=1.5, zorder=5, label="Pareto front")
+        ax.legend(fontsize=8)
+    ax.set_xlabel("total time per run t_total [s]")
+    ax.set_ylabel(f"relative error ({norm})")
+    ax.set_title(f"cost of accuracy: {norm} error vs time")
+    ax.grid(True, which="both", alpha=0.3)
+    return _save(fig, path)
+
+
+def phase_figure(phases: pd.DataFrame, path: Path, names: Sequence[str] = PHASES) -> Path:
+    """Stacked bars: seconds spent per phase (neighbors, shape, assemble, solve, other) at each curve's
+    finest run; "other" is t_total minus the listed phases (nodes, post-processing, effects)."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.1 * len(phases) + 2), 4.2))
+    x = np.arange(len(phases))
+    bottom = np.zeros(len(phases))
+    cmap = plt.get_cmap("Set2")
+    for k, ph in enumerate([*names, "other"]):
+        v = np.nan_to_num(pd.to_numeric(phases[ph], errors="coerce").to_numpy(dtype=float), nan=0.0)
+        ax.bar(x, v, bottom=bottom, color=cmap(k), label=ph, width=0.6)
+        bottom += v
+    ax.set_xticks(x, [f"{c}\nh={h:.2e}" for c, h in zip(phases["curve"], phases["h"], strict=True)],
+                  rotation=30 if len(phases) > 4 else 0, ha="right" if len(phases) > 4 else "center", fontsize=8)
+    ax.set_ylabel("time [s]")
+    ax.set_title("time per phase at each curve's finest run")
+    ax.legend(fontsize=8)
+    ax.grid(True, axis="y", alpha=0.3)
+    return _save(fig, path)
+
+
+def patch_figure(rows: pd.DataFrame, path: Path, tol: float = 1e-10) -> Path:
+    """Bars (log y) of the relative L2 error of every patch-test case, grouped by node set; the dashed
+    line is the pass threshold ``tol``. Exact zeros are drawn at 1e-17 (below machine precision).
+    ``rows`` has columns nodes, case, l2_error."""
+    plt = _plt()
+    groups = list(dict.fromkeys(rows["nodes"].astype(str)))
+    cases = list(dict.fromkeys(rows["case"].astype(str)))
+    fig, ax = plt.subplots(figsize=(max(6.0, 0.35 * len(rows) + 3), 4.5))
+    width = 0.8 / max(len(cases), 1)
+    cmap = plt.get_cmap("tab20" if len(cases) > 10 else "tab10")
+    floor = 1e-17
+    for j, case in enumerate(cases):
+        xs, ys = [], []
+        for g_i, g in enumerate(groups):
+            sel = rows[(rows["nodes"].astype(str) == g) & (rows["case"].astype(str) == case)]
+            for v in pd.to_numeric(sel["l2_error"], errors="coerce"):
+                if np.isfinite(v):
+                    xs.append(g_i + (j - (len(cases) - 1) / 2) * width)
+                    ys.append(max(float(v), floor))
+        if xs:
+            ax.bar(xs, ys, width=width, color=cmap(j % cmap.N), label=case)
+    ax.axhline(tol, color="k", ls="--", lw=1, label=f"pass: {tol:.0e}")
+    ax.set_yscale("log")
+    ax.set_xticks(np.arange(len(groups)), groups)
+    ax.set_xlabel("node set")
+    ax.set_ylabel("relative L2 error")
+    ax.set_title("patch tests: error per case (below the line = pass)")
+    ax.legend(fontsize=7, ncol=2 if len(cases) > 6 else 1, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.grid(True, axis="y", which="both", alpha=0.3)
+    return _save(fig, path)
+
+
+def modes_figure(curves: Mapping[str, pd.DataFrame], path: Path, colour: Mapping[str, Any]) -> Path:
+    """Stability ratio r_min = smallest non-rigid energy ratio against h (log-log), one line per curve,
+    fitted slope in the legend. A ratio falling as h shrinks means spurious low-energy modes
+    (hourglassing, e.g. nodal integration); a flat ratio means a stable discretisation.
+    ``curves[name]`` has columns h, energy_ratio_min."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    for i, (name, d) in enumerate(curves.items()):
+        d = d[(d["h"] > 0) & (d["energy_ratio_min"] > 0)].sort_values("h")
+        if not len(d):
+            continue
+        ax.loglog(d["h"], d["energy_ratio_min"], marker=_MARKERS[i % len(_MARKERS)], color=colour[name],
+                  label=f"{name}: {_slope_text(d['h'].values, d['energy_ratio_min'].values)}")
+    ax.set_xlabel("node spacing h")
+    ax.set_ylabel("energy_ratio_min")
+    ax.set_title("lowest energy ratio vs h (falling = spurious low-energy modes)")
+    ax.grid(True, which="both", alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8)
+    return _save(fig, path)

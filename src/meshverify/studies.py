@@ -1,0 +1,436 @@
+"""Studies: a base scene plus sweeps, expanded into runs, executed in parallel, cached, tabled.
+
+A study file (TOML)::
+
+    name = "poisson_convergence"
+    description = "..."
+    kind = "run"                    # run | patch | modes
+    duration = "full: about 1 min; --quick: 10 s"
+    norms = ["l2", "h1"]            # norms whose rates are fitted
+    error_levels = [1e-2, 1e-3]     # targets of the time-to-accuracy table
+    [base]                          # a scene (the keys of a scene file); or base = "scene.toml"
+    problem = { name = "poisson_nonsym" }
+    nodes = { kind = "perturbed", jitter = 0.2, seed = 1 }
+    [sweep]
+    methods = [{ name = "fem", element = "P1" }, { name = "rkpm", integration = "scni" }]
+    product = { "nodes.spacing" = [0.1, 0.05, 0.025] }   # every combination
+    zip = { "nodes.seed" = [1, 2], "nodes.jitter" = [0.1, 0.2] }  # element-wise, then combined
+    [quick]                         # dotted keys replaced under --quick
+    "nodes.spacing" = [0.2, 0.1]
+    [expected_rates]
+    "rkpm-scni" = { l2 = 2.0, h1 = 1.0 }
+
+Runs = methods x product x zip. Each run is keyed by sha256 of its validated scene and the
+package version; its record lives in ``DIR/runs/<key>/result.json`` (written atomically), so a
+study that is interrupted resumes where it stopped, and a finished run is never recomputed
+unless ``force``. One failing run records its status and error and never stops the others.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+import tomllib
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from .errors import MeshverifyError, SceneError
+from .scene import scene_from_dict
+from .schema import Option, check_unknown_keys, validate_table
+
+__all__ = ["Study", "load_study", "expand_runs", "run_study", "results_table", "method_label"]
+
+KINDS = ("run", "patch", "modes")
+
+
+@dataclass(frozen=True)
+class Run:
+    """One expanded run: its scene (validated), its label and the swept values."""
+
+    key: str
+    label: str
+    scene: dict[str, Any]
+    swept: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    description: str
+    kind: str
+    duration: str
+    norms: tuple[str, ...]
+    error_levels: tuple[float, ...]
+    base: dict[str, Any]
+    methods: tuple[dict[str, Any], ...]
+    product: dict[str, list]
+    zip: dict[str, list]
+    expected_rates: dict[str, dict[str, float]]
+    source: str | None = None
+    runs: tuple[Run, ...] = field(default=(), compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "description": self.description, "kind": self.kind,
+                "duration": self.duration, "norms": list(self.norms), "error_levels": list(self.error_levels),
+                "expected_rates": self.expected_rates,
+                "swept": sorted({*self.product, *self.zip} | ({"method"} if self.methods else set()))}
+
+
+def method_label(method: dict[str, Any]) -> str:
+    """A short curve label: fem-P2, rkpm-scni, rkpm-gauss-o4, rkpm-scni-q (quadratic basis)."""
+    if method.get("label"):
+        return str(method["label"])
+    name = method.get("name", "?")
+    if name == "fem":
+        return f"fem-{method.get('element', 'P1')}"
+    if name == "rkpm":
+        integ = method.get("integration", "scni")
+        label = f"rkpm-{integ}"
+        if integ == "gauss":
+            label += f"-o{method.get('order', 4)}"
+            if method.get("offset"):
+                label += "-shift"
+        if method.get("basis", 1) == 2:
+            label += "-q"
+        return label
+    return name
+
+
+def _set_dotted(d: dict[str, Any], dotted: str, value: Any) -> None:
+    *path, last = dotted.split(".")
+    t = d
+    for p in path:
+        t = t.setdefault(p, {})
+        if not isinstance(t, dict):
+            raise SceneError(f"sweep.{dotted}", value, "a dotted path into scene tables", "does not lead to a table")
+    t[last] = copy.deepcopy(value)
+
+
+def _lists(table: Any, key: str) -> dict[str, list]:
+    if table is None:
+        return {}
+    if not isinstance(table, dict):
+        raise SceneError(key, table, "a table of dotted keys -> lists of values", "is not a table")
+    for k, v in table.items():
+        if not isinstance(v, list) or not v:
+            raise SceneError(f"{key}.{k}", v, "a non-empty list of values", "is not a non-empty list")
+    return dict(table)
+
+
+STUDY_KEYS = {
+    "name": Option("str", None), "description": Option("str", ""), "kind": Option("str", "run", choices=KINDS),
+    "duration": Option("str", ""), "norms": Option("list[str]", ["l2", "h1"]),
+    "error_levels": Option("list[float]", [1e-2, 1e-3]), "base": Option("any", None),
+    "sweep": Option("table", {}), "quick": Option("table", {}), "expected_rates": Option("table", {}),
+}
+
+
+def load_study(path: str | Path, quick: bool = False) -> Study:
+    """Read, expand and validate a study file; every expanded scene is validated before any runs."""
+    path = Path(path)
+    if not path.is_file():
+        raise MeshverifyError(f"study file {str(path)!r} does not exist")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise MeshverifyError(f"study file {str(path)!r} is not valid TOML: {exc}") from None
+    return study_from_dict(data, source=str(path), quick=quick, root=path.parent)
+
+
+def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool = False,
+                    root: Path | None = None) -> Study:
+    values = validate_table(data, STUDY_KEYS, "")
+    base = values["base"]
+    if base is None:
+        raise SceneError("base", SceneError.MISSING, "a [base] scene table or the path of a scene file",  # type: ignore[attr-defined]
+                         "is required")
+    if isinstance(base, str):
+        scene_path = (root or Path(".")) / base
+        if not scene_path.is_file():
+            raise SceneError("base", base, "the path of an existing scene file", "does not exist")
+        base = tomllib.loads(scene_path.read_text())
+    if not isinstance(base, dict):
+        raise SceneError("base", base, "a scene table", "is not a table")
+    sweep = values["sweep"]
+    check_unknown_keys(sweep, ("methods", "product", "zip"), "sweep.")
+    methods = sweep.get("methods", [])
+    if not isinstance(methods, list) or not all(isinstance(m, dict) for m in methods):
+        raise SceneError("sweep.methods", methods, "a list of [method] tables", "is not a list of tables")
+    product, zipped = _lists(sweep.get("product"), "sweep.product"), _lists(sweep.get("zip"), "sweep.zip")
+    if zipped and len({len(v) for v in zipped.values()}) != 1:
+        raise SceneError("sweep.zip", {k: len(v) for k, v in zipped.items()}, "lists of equal length",
+                         "has lists of different lengths")
+    if quick:
+        for k, v in values["quick"].items():
+            if k in product:
+                product[k] = list(v)
+            elif k in zipped:
+                zipped[k] = list(v)
+            elif k == "methods":
+                methods = list(v)
+            else:
+                raise SceneError(f"quick.{k}", v, sorted([*product, *zipped, "methods"]), "is not a swept key")
+    name = values["name"] or (Path(source).stem if source else "study")
+    study = Study(name, values["description"], values["kind"], values["duration"], tuple(values["norms"]),
+                  tuple(values["error_levels"]), base, tuple(methods), product, zipped,
+                  dict(values["expected_rates"]), source)
+    return _with_runs(study)
+
+
+def expand_runs(study: Study) -> list[Run]:
+    """All runs of the study, each scene validated (errors name the run and the key)."""
+    method_list = list(study.methods) or [None]
+    prod_keys = list(study.product)
+    prod_vals = list(itertools.product(*study.product.values())) if prod_keys else [()]
+    zip_keys = list(study.zip)
+    zip_vals = list(zip(*study.zip.values(), strict=True)) if zip_keys else [()]
+    runs = []
+    for m, pv, zv in itertools.product(method_list, prod_vals, zip_vals):
+        scene = copy.deepcopy(study.base)
+        swept: dict[str, Any] = {}
+        if m is not None:
+            scene["method"] = {k: v for k, v in m.items() if k != "label"}
+            swept["method"] = method_label(m)
+        for k, v in [*zip(prod_keys, pv, strict=True), *zip(zip_keys, zv, strict=True)]:
+            _set_dotted(scene, k, v)
+            swept[k] = v
+        label = method_label(m if m is not None else scene.get("method", {}))
+        scene.setdefault("name", f"{study.name}-{len(runs)}")
+        try:
+            validated = scene_from_dict(scene)
+        except SceneError as exc:
+            raise SceneError(f"run {len(runs)} ({label}, {swept}): {exc.key}", exc.value, exc.allowed,
+                             str(exc).split(" ", 3)[-1].split("; allowed")[0]) from None
+        blob = json.dumps({"scene": validated.to_dict(), "kind": study.kind, "version": __version__},
+                          sort_keys=True, default=str)
+        key = hashlib.sha256(blob.encode()).hexdigest()[:20]
+        runs.append(Run(key, label, validated.to_dict(), swept))
+    return runs
+
+
+def _with_runs(study: Study) -> Study:
+    runs = tuple(expand_runs(study))
+    object.__setattr__(study, "runs", runs)
+    return study
+
+
+# ---- execution ----------------------------------------------------------------------------------
+
+def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
+    """Execute one run (in a worker); never raises: failures are recorded in the returned row."""
+    t0 = time.perf_counter()
+    out = Path(run_dir)
+    try:
+        scene = scene_from_dict(run.scene)
+        if kind == "modes":
+            from .modes import analyse_modes
+
+            result = analyse_modes(scene, k=6)
+            from .report.modes import plot_mode
+
+            plot_mode(result, out / "lowest_mode.png")
+            result["status"] = "ok"
+            record = {k: v for k, v in result.items() if k not in ("lowest_mode", "nodes")}
+            record.update(mode_png=str(out.name) + "/lowest_mode.png", version=__version__)
+            _write_json(out / "result.json", record)
+        else:
+            from .run import run_scene
+
+            record = run_scene(scene, out)
+            if kind == "patch" and record["status"] == "ok":
+                from .patch import PASS_TOL, _max_exact
+
+                record["errors"]["max_rel"] = record["errors"]["max_abs"] / _max_exact(run.scene)
+                record["passed"] = bool(record["errors"]["l2"] < PASS_TOL and record["errors"]["max_rel"] < PASS_TOL)
+                _write_json(out / "result.json", record)
+    except Exception as exc:  # noqa: BLE001 - recorded, the study goes on
+        record = {"scene": run.scene, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                  "timings": {"total": time.perf_counter() - t0}, "version": __version__}
+        _write_json(out / "result.json", record)
+    return record
+
+
+def _write_json(path: Path, data: Any) -> None:
+    from .run import write_json_atomic
+
+    write_json_atomic(path, data)
+
+
+def _cached(run_dir: Path) -> dict[str, Any] | None:
+    path = run_dir / "result.json"
+    if not path.is_file():
+        return None
+    try:
+        record = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None  # a damaged record is recomputed
+    return record if record.get("version") == __version__ else None
+
+
+def run_study(
+    study: Study,
+    out: str | Path,
+    jobs: int = 1,
+    scheduler: str | None = None,
+    force: bool = False,
+    progress: bool = True,
+    command: str | None = None,
+) -> dict[str, Any]:
+    """Execute the runs not yet done, then write DIR/study.json and DIR/results.parquet.
+
+    jobs: local worker processes (1 = in this process). scheduler: a Dask scheduler address, or
+    "local" to start a dask.distributed.LocalCluster with ``jobs`` workers.
+    Returns {"ran": n, "cached": n, "failed": n, "table": DataFrame}.
+    """
+    out = Path(out)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    todo, records = [], {}
+    for run in study.runs:
+        cached = None if force else _cached(out / "runs" / run.key)
+        if cached is not None:
+            records[run.key] = cached
+        else:
+            todo.append(run)
+    bar = _progress(len(study.runs), len(study.runs) - len(todo), progress)
+    failed = 0
+
+    def done(run: Run, record: dict[str, Any]) -> None:
+        nonlocal failed
+        records[run.key] = record
+        failed += record.get("status") != "ok"
+        bar(record.get("status") == "ok")
+
+    if scheduler:
+        _run_dask(study, todo, out, jobs, scheduler, done)
+    elif jobs > 1 and len(todo) > 1:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
+            futures = {pool.submit(run_one, study.kind, r, str(out / "runs" / r.key)): r for r in todo}
+            for fut in as_completed(futures):
+                done(futures[fut], fut.result())
+    else:
+        for r in todo:
+            done(r, run_one(study.kind, r, str(out / "runs" / r.key)))
+    bar(None)
+    table = results_table(study, records)
+    meta = {**study.to_dict(), "command": command or " ".join(sys.argv), "created": datetime.now(UTC).isoformat(),
+            "environment": environment(), "n_runs": len(study.runs)}
+    _write_json(out / "study.json", meta)
+    _write_parquet(out / "results.parquet", table)
+    return {"ran": len(todo), "cached": len(study.runs) - len(todo), "failed": failed, "table": table}
+
+
+def _run_dask(study: Study, todo: list[Run], out: Path, jobs: int, scheduler: str, done: Callable) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster
+        from dask.distributed import as_completed as dask_completed
+    except ImportError:
+        raise MeshverifyError("--scheduler needs Dask: pip install -e '.[dask]'") from None
+    cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
+                           dashboard_address=None) if scheduler == "local" else None
+    try:
+        with Client(cluster if cluster is not None else scheduler) as client:
+            futures = {client.submit(run_one, study.kind, r, str(out.resolve() / "runs" / r.key), pure=False): r
+                       for r in todo}
+            for fut in dask_completed(list(futures)):
+                done(futures[fut], fut.result())
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _progress(total: int, start: int, enabled: bool) -> Callable[[bool | None], None]:
+    if not enabled:
+        return lambda ok: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=start, desc="runs", unit="run", file=sys.stderr, dynamic_ncols=True)
+    state = {"ok": start, "failed": 0}
+
+    def update(ok: bool | None) -> None:
+        if ok is None:
+            bar.close()
+            return
+        state["ok" if ok else "failed"] += 1
+        bar.set_postfix(done=state["ok"], failed=state["failed"])
+        bar.update(1)
+
+    return update
+
+
+def environment() -> dict[str, Any]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    pkgs = {}
+    for name in ("meshverify", "numpy", "scipy", "scikit-fem", "numba", "shapely", "pandas", "matplotlib", "pyamg",
+                 "pypardiso", "dask"):
+        try:
+            pkgs[name] = version(name)
+        except PackageNotFoundError:
+            continue
+    return {"python": platform.python_version(), "machine": f"{platform.system()} {platform.machine()}",
+            "cpus": os.cpu_count(), "packages": pkgs}
+
+
+# ---- the results table --------------------------------------------------------------------------
+
+def results_table(study: Study, records: dict[str, dict[str, Any]]):
+    """One row per run (in study order): swept parameters, sizes, errors, timings, status."""
+    import pandas as pd
+
+    rows = []
+    for run in study.runs:
+        rec = records.get(run.key, {"status": "missing"})
+        row: dict[str, Any] = {"run_id": run.key, "label": run.label, "problem": run.scene["problem"]["name"],
+                               "method": run.scene["method"]["name"], "status": rec.get("status"),
+                               "error": rec.get("error"), "n_nodes": rec.get("n_nodes"), "n_dof": rec.get("n_dof"),
+                               "h": rec.get("h", run.scene["nodes"].get("spacing")), "version": rec.get("version")}
+        for k, v in run.swept.items():
+            row[k] = v if not isinstance(v, list | dict) else json.dumps(v)
+        errs = rec.get("errors", {}) or {}
+        for n in ("l2", "h1", "energy", "max_abs", "nodal"):
+            row[f"err_{n}"] = errs.get(n, np.nan)
+        for ph in ("nodes", "neighbors", "shape", "assemble", "solve", "post", "total"):
+            row[f"t_{ph}"] = (rec.get("timings") or {}).get(ph, np.nan)
+        for q, v in (rec.get("quantities") or {}).items():
+            row[f"q_{q}_value"], row[f"q_{q}_rel_error"] = v["value"], v["rel_error"]
+        if study.kind == "patch":
+            m = run.scene["method"]
+            row.update(integration=m.get("integration", m.get("element")), order=m.get("order"),
+                       cells=("misaligned" if m.get("offset") else "aligned") if m.get("integration") == "gauss" else None,
+                       nodes=run.scene["nodes"]["kind"], max_error=errs.get("max_rel", np.nan),
+                       l2_error=errs.get("l2", np.nan), passed=bool(rec.get("passed", False)))
+        if study.kind == "modes":
+            for k in ("n_zero", "n_rigid", "n_spurious", "energy_ratio_min", "energy_ratio_max"):
+                row[k] = rec.get(k)
+            if rec.get("mode_png"):
+                row["mode_png"] = f"runs/{rec['mode_png']}"
+            row["t_total"] = sum((rec.get("timings") or {}).values()) if rec.get("timings") else np.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _write_parquet(path: Path, table) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        table.to_parquet(tmp, index=False)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -1,0 +1,96 @@
+"""Studies: expansion, validation before running, cache and resume, failures recorded, Dask."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from meshverify.errors import SceneError
+from meshverify.studies import run_study, study_from_dict
+
+SMALL = {
+    "name": "small",
+    "kind": "run",
+    "base": {"problem": {"name": "poisson_sine"}, "nodes": {"kind": "grid", "spacing": 0.25},
+             "outputs": {"norms": ["l2", "h1"], "vtu": False}},
+    "sweep": {
+        "methods": [{"name": "fem", "element": "P1"}, {"name": "rkpm", "integration": "scni"},
+                    # a quadratic basis with too small a support: this run must fail, alone
+                    {"name": "rkpm", "integration": "scni", "basis": 2, "support": 1.2, "label": "broken"}],
+        "product": {"nodes.spacing": [0.25, 0.125]},
+    },
+    "expected_rates": {"fem-P1": {"l2": 2.0, "h1": 1.0}},
+}
+
+
+def test_expansion_labels_and_keys():
+    study = study_from_dict(SMALL)
+    assert [r.label for r in study.runs] == ["fem-P1", "fem-P1", "rkpm-scni", "rkpm-scni", "broken", "broken"]
+    assert [r.swept["nodes.spacing"] for r in study.runs] == [0.25, 0.125] * 3
+    assert len({r.key for r in study.runs}) == 6
+
+
+def test_bad_study_is_rejected_before_anything_runs(tmp_path):
+    bad = json.loads(json.dumps(SMALL))
+    bad["sweep"]["product"]["nodes.spacing"] = [0.25, -1.0]
+    with pytest.raises(SceneError, match=r"^run 1 \(fem-P1, .*\): nodes.spacing = -1.0 .*is out of range"):
+        study_from_dict(bad)
+    bad = json.loads(json.dumps(SMALL))
+    bad["sweeps"] = bad.pop("sweep")
+    with pytest.raises(SceneError, match=r"^sweeps = .* is an unknown key \(did you mean 'sweep'\?\)"):
+        study_from_dict(bad)
+    bad = json.loads(json.dumps(SMALL))
+    bad["sweep"]["zip"] = {"nodes.seed": [1, 2], "nodes.jitter": [0.1]}
+    with pytest.raises(SceneError, match="^sweep.zip = .* has lists of different lengths"):
+        study_from_dict(bad)
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("local")
+    summary = run_study(study_from_dict(SMALL), out, progress=False)
+    return out, summary
+
+
+def test_results_table_and_failure_recorded(local_run):
+    out, summary = local_run
+    assert (summary["ran"], summary["cached"], summary["failed"]) == (6, 0, 2)
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 6
+    ok = table[table.status == "ok"]
+    assert set(ok.label) == {"fem-P1", "rkpm-scni"}
+    broken = table[table.label == "broken"]
+    assert (broken.status == "failed").all() and broken.error.str.contains("RK moment matrix").all()
+    p1 = ok[ok.label == "fem-P1"].sort_values("h")
+    slope = np.polyfit(np.log(p1.h), np.log(p1.err_l2), 1)[0]
+    assert 1.6 < slope < 2.4  # two coarse levels of P1: about 2
+    assert {"t_assemble", "t_solve", "t_total", "n_dof", "nodes.spacing", "version"} <= set(table.columns)
+    meta = json.loads((out / "study.json").read_text())
+    assert meta["expected_rates"] == {"fem-P1": {"l2": 2.0, "h1": 1.0}} and meta["environment"]["packages"]
+
+
+def test_cache_resume_and_force(local_run):
+    out, first = local_run
+    study = study_from_dict(SMALL)
+    again = run_study(study, out, progress=False)
+    assert (again["ran"], again["cached"]) == (0, 6)
+    # an interrupted study: one result missing, one half-written (not valid JSON)
+    (out / "runs" / study.runs[0].key / "result.json").unlink()
+    (out / "runs" / study.runs[2].key / "result.json").write_text('{"status": "o')
+    resumed = run_study(study, out, progress=False)
+    assert (resumed["ran"], resumed["cached"]) == (2, 4)
+    pd.testing.assert_frame_equal(resumed["table"].drop(columns=[c for c in resumed["table"] if c.startswith("t_")]),
+                                  first["table"].drop(columns=[c for c in first["table"] if c.startswith("t_")]))
+    assert run_study(study, out, force=True, progress=False)["ran"] == 6
+
+
+def test_parallel_processes_and_dask_local_cluster_give_the_same_table(local_run, tmp_path):
+    _, local = local_run
+    cols = ["run_id", "label", "status", "n_dof", "err_l2", "err_h1"]
+    procs = run_study(study_from_dict(SMALL), tmp_path / "procs", jobs=2, progress=False)
+    dask = run_study(study_from_dict(SMALL), tmp_path / "dask", jobs=2, scheduler="local", progress=False)
+    for other in (procs, dask):
+        pd.testing.assert_frame_equal(other["table"][cols], local["table"][cols])
