@@ -39,7 +39,24 @@ def bench_cases(sizes: Iterable[float], integrations: Iterable[str] = ("scni", "
     return cases
 
 
+def _exit_with_parent() -> None:
+    """A worker must not outlive the bench that started it (it would skew later timings)."""
+    import os
+    import threading
+    import time
+
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
 def _run_case(case: dict) -> dict:
+    _exit_with_parent()
     from .run import run_scene
     from .scene import scene_from_dict
 

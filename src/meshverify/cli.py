@@ -14,6 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from . import __version__
 from .errors import MeshverifyError
 
@@ -154,6 +156,17 @@ def _cmd_study(args: argparse.Namespace) -> int:
                         progress=not args.no_progress, command="meshverify " + " ".join(sys.argv[1:]))
     print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
           f"wrote {args.out}/results.parquet")
+    if study.kind == "run":
+        from .report.analysis import rates_table
+
+        rates = rates_table(summary["table"], study.norms, study.expected_rates)
+        if len(rates):
+            print(f"{'label':22s} {'norm':7s} {'levels':>6s} {'finest err':>10s} {'rate':>6s} {'finest 3':>8s} "
+                  f"{'expected':>8s}  result")
+            for _, r in rates.iterrows():
+                exp = "-" if not np.isfinite(r["expected"]) else f"{r['expected']:.1f}"
+                print(f"{r['curve']:22s} {r['norm']:7s} {r['levels']:6d} {r['err_finest']:10.3e} {r['fitted']:6.2f} "
+                      f"{r['fitted_finest3']:8.2f} {exp:>8s}  {r['result']}")
     if not args.no_report:
         return _render(args.out)
     return 0

@@ -87,7 +87,7 @@ class Study:
         return {"name": self.name, "description": self.description, "kind": self.kind,
                 "duration": self.duration, "norms": list(self.norms), "error_levels": list(self.error_levels),
                 "expected_rates": self.expected_rates,
-                "swept": sorted({*self.product, *self.zip} | ({"method"} if self.methods else set()))}
+                "swept": sorted({*self.product, *self.zip} | ({"label"} if self.methods else set()))}
 
 
 def method_label(method: dict[str, Any]) -> str:
@@ -202,9 +202,8 @@ def expand_runs(study: Study) -> list[Run]:
     for m, pv, zv in itertools.product(method_list, prod_vals, zip_vals):
         scene = copy.deepcopy(study.base)
         swept: dict[str, Any] = {}
-        if m is not None:
+        if m is not None:  # the method's label is the table's `label` column
             scene["method"] = {k: v for k, v in m.items() if k != "label"}
-            swept["method"] = method_label(m)
         for k, v in [*zip(prod_keys, pv, strict=True), *zip(zip_keys, zv, strict=True)]:
             _set_dotted(scene, k, v)
             swept[k] = v
@@ -411,8 +410,9 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
             row[f"q_{q}_value"], row[f"q_{q}_rel_error"] = v["value"], v["rel_error"]
         if study.kind == "patch":
             m = run.scene["method"]
+            gauss = m.get("integration") == "gauss"
             row.update(integration=m.get("integration", m.get("element")), order=m.get("order"),
-                       cells=("misaligned" if m.get("offset") else "aligned") if m.get("integration") == "gauss" else None,
+                       cells=("misaligned" if m.get("offset") else "aligned") if gauss else None,
                        nodes=run.scene["nodes"]["kind"], max_error=errs.get("max_rel", np.nan),
                        l2_error=errs.get("l2", np.nan), passed=bool(rec.get("passed", False)))
         if study.kind == "modes":

@@ -38,7 +38,9 @@ def fmt_rate(x: Any) -> str:
         v = float(x)
     except (TypeError, ValueError):
         return "-" if x is None else str(x)
-    return "-" if math.isnan(v) else f"{v:.2f}"
+    if math.isnan(v):
+        return "-"
+    return f"{v:.2f}" if abs(v) >= 0.005 else "0.00"  # never "-0.00"
 
 
 def fmt_int(x: Any) -> str:
@@ -150,7 +152,8 @@ class Document:
         try:
             data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
         except OSError as exc:
-            return f'<p class="note">picture {html.escape(self._rel(path))} could not be read: {html.escape(str(exc))}</p>'
+            where = html.escape(self._rel(path))
+            return f'<p class="note">picture {where} could not be read: {html.escape(str(exc))}</p>'
         return f'<img alt="{html.escape(caption, quote=True)}" src="data:image/png;base64,{data}">'
 
 

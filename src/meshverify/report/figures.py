@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 
 from .analysis import PHASES, fit_slope, pareto_front
+from .document import fmt_rate
 
 __all__ = [
     "colours",
@@ -45,6 +46,19 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _short_log_ticks(axis) -> None:
+    """Readable ticks on a log axis spanning less than ~1.5 decades: minor ticks at 2 and 5, "%g" labels."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
+
+    lo, hi = axis.get_view_interval()
+    if lo <= 0 or hi <= 0 or np.log10(hi / lo) >= 1.5:
+        return
+    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+    axis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0)))
+    axis.set_major_formatter(fmt)
+    axis.set_minor_formatter(fmt)
+
+
 def colours(curves: Sequence[str]) -> dict[str, Any]:
     """A fixed colour (tab10, then tab20) for each curve name, in the given order."""
     import matplotlib
@@ -58,7 +72,9 @@ def _slope_text(x: np.ndarray, y: np.ndarray) -> str:
     if np.isnan(p):
         return "needs >= 2 levels"
     p3 = fit_slope(x, y, finest=3)
-    return f"slope {p:.2f} (finest 3: {p3:.2f})" if np.unique(x[np.isfinite(x)]).size > 3 else f"slope {p:.2f}"
+    if np.unique(x[np.isfinite(x)]).size > 3:
+        return f"slope {fmt_rate(p)} (finest 3: {fmt_rate(p3)})"
+    return f"slope {fmt_rate(p)}"
 
 
 def _slope_marker(ax, x0: float, y0: float, rate: float, colour: Any, below: bool = True) -> None:
@@ -90,14 +106,15 @@ def convergence_figure(
         c, m = colour[name], _MARKERS[i % len(_MARKERS)]
         dh = d[np.isfinite(d["h"]) & (d["h"] > 0) & (d["err"] > 0)].sort_values("h")
         if len(dh):
-            ax_h.loglog(dh["h"], dh["err"], marker=m, color=c, label=f"{name}: {_slope_text(dh['h'].values, dh['err'].values)}")
+            slope = _slope_text(dh["h"].to_numpy(), dh["err"].to_numpy())
+            ax_h.loglog(dh["h"], dh["err"], marker=m, color=c, label=f"{name}: {slope}")
             rate = expected.get(name)
             if rate is not None and np.isfinite(rate):
                 _slope_marker(ax_h, float(dh["h"].iloc[0]), float(dh["err"].iloc[0]), float(rate), c)
         dn = d[np.isfinite(d["n_dof"]) & (d["n_dof"] > 0) & (d["err"] > 0)].sort_values("n_dof")
         if len(dn):
             p = fit_slope(dn["n_dof"].values, dn["err"].values)
-            txt = "needs >= 2 levels" if np.isnan(p) else f"slope {p:.2f}"
+            txt = "needs >= 2 levels" if np.isnan(p) else f"slope {fmt_rate(p)}"
             ax_n.loglog(dn["n_dof"], dn["err"], marker=m, color=c, label=f"{name}: {txt}")
     ax_h.set_xlabel("node spacing h")
     ax_n.set_xlabel("degrees of freedom n_dof")
@@ -106,6 +123,7 @@ def convergence_figure(
         ax.grid(True, which="both", alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=8)
+    _short_log_ticks(ax_h.xaxis)
     ax_h.set_title(f"{norm} error vs h (dashed triangles: expected slope)")
     ax_n.set_title(f"{norm} error vs n_dof")
     return _save(fig, path)
@@ -213,8 +231,9 @@ def modes_figure(curves: Mapping[str, pd.DataFrame], path: Path, colour: Mapping
         if not len(d):
             continue
         ax.loglog(d["h"], d["energy_ratio_min"], marker=_MARKERS[i % len(_MARKERS)], color=colour[name],
-                  label=f"{name}: {_slope_text(d['h'].values, d['energy_ratio_min'].values)}")
+                  label=f"{name}: {_slope_text(d['h'].to_numpy(), d['energy_ratio_min'].to_numpy())}")
     ax.set_xlabel("node spacing h")
+    _short_log_ticks(ax.xaxis)
     ax.set_ylabel("energy_ratio_min")
     ax.set_title("lowest energy ratio vs h (falling = spurious low-energy modes)")
     ax.grid(True, which="both", alpha=0.3)

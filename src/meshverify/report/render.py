@@ -1,0 +1,574 @@
+"""Render a study folder into ``report.md``, ``index.html`` and ``figures/*.png``.
+
+Reads only what a study wrote (``DIR/study.json`` and ``DIR/results.parquet``, plus the mode pictures
+it drew); never solves. Each section says what is missing instead of failing: absent columns, norms
+that were not computed, a single refinement level, failed runs (always listed with their messages).
+
+Layout written::
+
+    DIR/report.md                       Markdown, pipe tables, figures linked as figures/<name>.png
+    DIR/index.html                      one self-contained file: inline CSS, pictures as data URIs
+    DIR/figures/convergence_<norm>.png  kind run: error vs h and vs n_dof, one per fitted norm
+    DIR/figures/cost_<norm>.png         kind run: error vs t_total with the Pareto front
+    DIR/figures/time_split.png          kind run: seconds per phase at each curve's finest run
+    DIR/figures/patch_l2.png            kind patch: L2 error per case grouped by node set
+    DIR/figures/modes_energy_ratio.png  kind modes: energy_ratio_min vs h
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from . import figures as figs
+from .analysis import (
+    PHASES,
+    RATE_TOLERANCE,
+    cost_table,
+    curve_key,
+    finest_rows,
+    fit_slope,
+    n_levels,
+    ok_rows,
+    pareto_front,
+    phase_table,
+    rates_table,
+)
+from .document import Document, fmt, fmt_int, fmt_rate
+
+__all__ = ["render_report", "PATCH_TOL"]
+
+#: patch-test pass threshold drawn in the patch figure (relative error)
+PATCH_TOL = 1e-10
+_DEFAULT_NORMS = ("l2", "h1", "energy")
+
+
+@dataclass
+class _Ctx:
+    out: Path
+    study: dict[str, Any]
+    df: pd.DataFrame
+    tolerance: float
+    doc: Document
+    figures: list[Path] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def figdir(self) -> Path:
+        return self.out / "figures"
+
+    def note(self, text: str) -> None:
+        self.notes.append(text)
+        self.doc.note(text)
+
+    def figure(self, path: Path, caption: str) -> None:
+        self.figures.append(path)
+        self.doc.figure(path, caption)
+
+    @property
+    def ok(self) -> pd.DataFrame:
+        return ok_rows(self.df)
+
+    def colour(self) -> dict[str, Any]:
+        ok = self.ok
+        names = sorted(curve_key(ok).unique()) if len(ok) else []
+        return figs.colours(names)
+
+
+def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> dict[str, Any]:
+    """Write ``DIR/report.md``, ``DIR/index.html`` and ``DIR/figures/*.png`` for a study folder.
+
+    rate_tolerance: |fitted - expected| allowed for a rate to PASS; default ``study.json``'s
+    "rate_tolerance" if present, else 0.2. Never raises for bad or missing data: the report says what
+    is missing. Returns {"markdown": Path, "html": Path, "figures": [Path, ...], "notes": [str, ...]}
+    where notes are the remarks about missing or unusable data that the report shows.
+    """
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise FileNotFoundError(f"study folder {out} does not exist")
+    notes: list[str] = []
+    study = _load_study(out, notes)
+    df = _load_results(out, notes)
+    if rate_tolerance is None:
+        rate_tolerance = _float(study.get("rate_tolerance"), RATE_TOLERANCE)
+    doc = Document(out, f"Study report: {study.get('name') or out.name}")
+    ctx = _Ctx(out, study, df, float(rate_tolerance), doc)
+    for n in notes:
+        ctx.note(n)
+
+    kind = study.get("kind") or _infer_kind(df)
+    sections: dict[str, list[Callable[[_Ctx], None]]] = {
+        "run": [_convergence, _cost, _quantities],
+        "patch": [_patch],
+        "modes": [_modes],
+    }
+    _guard(_summary, ctx, kind)
+    if kind not in sections:
+        ctx.note(f'unknown study kind "{kind}" (known: run, patch, modes): only the summary is shown')
+    for section in sections.get(kind, []):
+        _guard(section, ctx)
+    _guard(_failures, ctx)
+    _guard(_environment, ctx)
+
+    md, page = out / "report.md", out / "index.html"
+    md.write_text(doc.markdown(), encoding="utf-8")
+    page.write_text(doc.html(), encoding="utf-8")
+    return {"markdown": md, "html": page, "figures": list(ctx.figures), "notes": list(ctx.notes)}
+
+
+# ---- loading --------------------------------------------------------------------------------------
+
+def _load_study(out: Path, notes: list[str]) -> dict[str, Any]:
+    path = out / "study.json"
+    if not path.is_file():
+        notes.append("study.json is missing: name, norms, expected rates and environment are unknown")
+        return {}
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        notes.append(f"study.json could not be read ({exc})")
+        return {}
+    if not isinstance(data, dict):
+        notes.append("study.json does not hold an object")
+        return {}
+    return data
+
+
+def _load_results(out: Path, notes: list[str]) -> pd.DataFrame:
+    path = out / "results.parquet"
+    if not path.is_file():
+        notes.append("results.parquet is missing: there are no runs to report")
+        return pd.DataFrame()
+    try:
+        df = pd.read_parquet(path)
+    except Exception as exc:  # noqa: BLE001 - a damaged table is reported, not raised
+        notes.append(f"results.parquet could not be read ({type(exc).__name__}: {exc})")
+        return pd.DataFrame()
+    if "status" not in df.columns and len(df):
+        notes.append('results.parquet has no "status" column: every row is treated as an ok run')
+    if "label" not in df.columns and len(df):
+        notes.append('results.parquet has no "label" column: all runs form one curve "run"')
+    return df.reset_index(drop=True)
+
+
+def _infer_kind(df: pd.DataFrame) -> str:
+    if "passed" in df.columns or "l2_error" in df.columns:
+        return "patch"
+    if "n_spurious" in df.columns or "energy_ratio_min" in df.columns:
+        return "modes"
+    return "run"
+
+
+def _guard(section: Callable[..., None], ctx: _Ctx, *args: Any) -> None:
+    """Run one section; an unexpected error becomes a visible note instead of a crash."""
+    try:
+        section(ctx, *args)
+    except Exception as exc:  # noqa: BLE001 - shown in the report
+        name = section.__name__.strip("_")
+        ctx.note(f"section {name} could not be rendered: {type(exc).__name__}: {exc}")
+
+
+def _float(x: Any, default: float) -> float:
+    try:
+        v = float(x)
+    except (TypeError, ValueError):
+        return default
+    return v if math.isfinite(v) else default
+
+
+def _num(df: pd.DataFrame, col: str) -> pd.Series:
+    if col not in df.columns:
+        return pd.Series(np.nan, index=df.index, dtype=float)
+    return pd.to_numeric(df[col], errors="coerce").astype(float)
+
+
+def _norms(ctx: _Ctx) -> list[str]:
+    norms = ctx.study.get("norms")
+    if not norms:
+        norms = [n for n in _DEFAULT_NORMS if f"err_{n}" in ctx.df.columns]
+    return [str(n) for n in norms]
+
+
+def _levels(ctx: _Ctx) -> list[float]:
+    out = []
+    for v in ctx.study.get("error_levels") or []:
+        f = _float(v, float("nan"))
+        if f > 0:
+            out.append(f)
+    return out
+
+
+def _curves(ok: pd.DataFrame, cols: dict[str, str]) -> dict[str, pd.DataFrame]:
+    """{curve name: DataFrame with columns renamed by ``cols`` (new name -> source column)}."""
+    keys = curve_key(ok)
+    out = {}
+    for name in sorted(keys.unique()):
+        rows = ok[keys == name]
+        out[name] = pd.DataFrame({new: _num(rows, src).to_numpy() for new, src in cols.items()})
+    return out
+
+
+def _usable(ctx: _Ctx, norm: str, what: str) -> bool:
+    """Whether err_<norm> has a finite value in an ok run; otherwise a note says why not."""
+    col = f"err_{norm}"
+    if col not in ctx.df.columns:
+        ctx.note(f"{what}: column {col} is missing from results.parquet (norm {norm} not computed)")
+        return False
+    if not np.isfinite(_num(ctx.ok, col)).any():
+        ctx.note(f"{what}: {col} has no finite value in any ok run (norm {norm} not computed)")
+        return False
+    return True
+
+
+# ---- sections -------------------------------------------------------------------------------------
+
+def _summary(ctx: _Ctx, kind: str) -> None:
+    doc, df, study = ctx.doc, ctx.df, ctx.study
+    doc.heading("Summary")
+    if study.get("description"):
+        doc.para(str(study["description"]))
+    n_ok = len(ctx.ok)
+    n_bad = len(df) - n_ok
+    curves = sorted(curve_key(ctx.ok).unique()) if n_ok else []
+    rows = [["kind", kind], ["runs", fmt_int(len(df))], ["ok", fmt_int(n_ok)], ["failed / not ok", fmt_int(n_bad)],
+            ["curves (labels)", ", ".join(curves) or "-"]]
+    if study.get("norms"):
+        rows.append(["fitted norms", ", ".join(map(str, study["norms"]))])
+    if study.get("error_levels"):
+        rows.append(["error levels", ", ".join(fmt(v) for v in study["error_levels"])])
+    for col in study.get("swept") or []:
+        if col in df.columns:
+            vals = list(dict.fromkeys(df[col].tolist()))
+            rows.append([f"swept: {col}", ", ".join(_value(v) for v in vals)])
+        else:
+            rows.append([f"swept: {col}", "(column missing from results.parquet)"])
+    doc.table(["item", "value"], rows)
+    if len(df) and n_ok == 0:
+        ctx.note("no run finished ok: only the failures are listed below")
+
+
+def _convergence(ctx: _Ctx) -> None:
+    """Section: error vs h and vs n_dof per norm, and the rates table (fitted vs expected)."""
+    doc = ctx.doc
+    doc.heading("Convergence")
+    ok = ctx.ok
+    if ok.empty:
+        doc.para("No ok runs: nothing to fit.")
+        return
+    if not np.isfinite(_num(ok, "h")).any():
+        ctx.note('column "h" is missing or empty: convergence rates cannot be fitted')
+    doc.para("Relative errors of the ok runs, one line per label. The fitted slope is np.polyfit of log error on "
+             "log h over all of a label's runs (and over its three finest levels); dashed triangles show the "
+             "expected slope where the study gives one.")
+    colour = ctx.colour()
+    expected_rates = ctx.study.get("expected_rates") or {}
+    norms = [n for n in _norms(ctx) if _usable(ctx, n, "convergence")]
+    for norm in norms:
+        curves = _curves(ok, {"h": "h", "n_dof": "n_dof", "err": f"err_{norm}"})
+        curves = {k: v for k, v in curves.items() if np.isfinite(v["err"]).any()}
+        expected = {}
+        for name in curves:
+            label = str(ok.loc[curve_key(ok) == name, "label"].iloc[0]) if "label" in ok.columns else name
+            rate = (expected_rates.get(label) or {}).get(norm)
+            if rate is not None:
+                expected[name] = _float(rate, float("nan"))
+        path = figs.convergence_figure(curves, norm, expected, ctx.figdir / f"convergence_{norm}.png", colour)
+        ctx.figure(path, f"{norm} error against node spacing h (left) and n_dof (right), fitted slopes in the legend")
+
+    doc.heading("Convergence rates", 3)
+    table = rates_table(ok, norms, expected_rates, ctx.tolerance)
+    if table.empty:
+        doc.para("No label has a finite error in a fitted norm.")
+        return
+    doc.para(f"PASS when |fitted - expected| <= {ctx.tolerance:g} (fitted over all levels); "
+             '"-" = no expected rate given; "n/a" = expected rate given but fewer than 2 levels.')
+    rows = []
+    for _, r in table.iterrows():
+        fitted = fmt_rate(r["fitted"]) if np.isfinite(r["fitted"]) else "needs >= 2 levels"
+        fitted3 = fmt_rate(r["fitted_finest3"]) if np.isfinite(r["fitted_finest3"]) else "-"
+        rows.append([r["curve"], r["norm"], fmt_int(r["levels"]), fmt(r["h_min"]), fmt(r["err_finest"]), fitted,
+                     fitted3, fmt_rate(r["expected"]), r["result"]])
+    doc.table(["label", "norm", "levels", "finest h", "error at finest h", "fitted rate", "rate (3 finest)",
+               "expected", "result"], rows)
+    single = sorted(set(table.loc[table["levels"] < 2, "curve"]))
+    if single:
+        ctx.note(f"{', '.join(single)}: a single refinement level, no slope (needs >= 2 levels)")
+    labels = set(ok["label"].astype(str)) if "label" in ok.columns else set()
+    unknown = sorted(set(map(str, expected_rates)) - labels)
+    if unknown:
+        ctx.note(f"expected_rates names labels with no ok run: {', '.join(unknown)}")
+
+
+def _cost(ctx: _Ctx) -> None:
+    """Section: error vs time with the Pareto front, time to reach each error level, time per phase."""
+    doc = ctx.doc
+    doc.heading("Cost of accuracy")
+    ok = ctx.ok
+    if ok.empty:
+        doc.para("No ok runs: no timings to show.")
+        return
+    if not (_num(ok, "t_total") > 0).any():
+        ctx.note('column "t_total" is missing or empty: the cost of accuracy cannot be shown')
+        return
+    colour = ctx.colour()
+    norms = [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()]
+    keys = curve_key(ok)
+    for norm in norms:
+        curves = _curves(ok, {"t_total": "t_total", "err": f"err_{norm}", "h": "h"})
+        path = figs.cost_figure(curves, norm, ctx.figdir / f"cost_{norm}.png", colour)
+        ctx.figure(path, f"{norm} error against total time per run; ringed points form the Pareto front")
+        t, e = _num(ok, "t_total").to_numpy(), _num(ok, f"err_{norm}").to_numpy()
+        front = pareto_front(t, e)
+        if front.any():
+            idx = np.flatnonzero(front)
+            idx = idx[np.argsort(t[idx])]
+            doc.para(f"Pareto front ({norm}): the runs no other run beats in both time and error.")
+            doc.table(["label", "h", "n_dof", "t_total [s]", f"error ({norm})"],
+                      [[keys.iloc[i], fmt(_num(ok, "h").iloc[i]), fmt_int(_num(ok, "n_dof").iloc[i]), fmt(t[i]),
+                        fmt(e[i])] for i in idx])
+
+    levels = _levels(ctx)
+    doc.heading("Time to reach an error level", 3)
+    if not levels:
+        doc.para("study.json gives no error_levels: no time-to-accuracy table.")
+    else:
+        table = cost_table(ok, norms, levels)
+        doc.para("Seconds (t_total) each label needs to reach the error level, interpolated linearly in "
+                 "log t against log error between neighbouring runs of its own curve. \"not reached\": "
+                 "its finest run is still above the level; \"above range\": its cheapest run is already "
+                 "below the level (that run's time is an upper bound).")
+        rows = []
+        for _, r in table.iterrows():
+            row = [r["curve"], r["norm"], f"{fmt(r['err_min'])} .. {fmt(r['err_max'])}"]
+            for lv in levels:
+                v = r[repr(lv)]
+                if np.isfinite(v):
+                    row.append(fmt(v))
+                elif r[f"above_{lv!r}"]:
+                    row.append(f"above range (<= {fmt(r['t_min'])})")
+                else:
+                    row.append("not reached")
+            rows.append(row)
+        doc.table(["label", "norm", "error range", *[f"t to {fmt(lv)} [s]" for lv in levels]], rows)
+
+    doc.heading("Time per phase", 3)
+    phases = phase_table(ok)
+    missing = [f"t_{p}" for p in PHASES if f"t_{p}" not in ok.columns]
+    if missing:
+        ctx.note(f"timing columns missing: {', '.join(missing)} (drawn as 0, counted in 'other')")
+    if phases.empty:
+        doc.para("No finest run to split.")
+        return
+    path = figs.phase_figure(phases, ctx.figdir / "time_split.png")
+    ctx.figure(path, "seconds per phase at each label's finest run (other = t_total minus the phases shown)")
+    doc.table(["label", "h", "n_dof", *[f"{p} [s]" for p in PHASES], "other [s]", "total [s]"],
+              [[r["curve"], fmt(r["h"]), fmt_int(r["n_dof"]), *[fmt(r[p]) for p in PHASES], fmt(r["other"]),
+                fmt(r["total"])] for _, r in phases.iterrows()])
+
+
+def _quantities(ctx: _Ctx) -> None:
+    """Section: quantities of interest (q_<name>_value / q_<name>_rel_error) at each label's finest run."""
+    names = sorted({c[2:-6] for c in ctx.df.columns if c.startswith("q_") and c.endswith("_value")})
+    if not names or ctx.ok.empty:
+        return
+    ctx.doc.heading("Quantities of interest")
+    fin = finest_rows(ctx.ok)
+    headers = ["label", "h"]
+    for q in names:
+        headers += [f"{q}", f"{q} rel. error"]
+    rows = []
+    for _, r in fin.iterrows():
+        row = [r["curve"], fmt(_float(r.get("h"), float("nan")))]
+        for q in names:
+            row += [fmt(_float(r.get(f"q_{q}_value"), float("nan"))),
+                    fmt(_float(r.get(f"q_{q}_rel_error"), float("nan")))]
+        rows.append(row)
+    ctx.doc.para("Value and relative error against the reference at each label's finest run.")
+    ctx.doc.table(headers, rows)
+
+
+def _case_name(r: pd.Series) -> str:
+    parts = [str(r.get("method", "")), str(r.get("integration", "")) if _present(r.get("integration")) else "",
+             f"order {r.get('order')}" if _present(r.get("order")) else "",
+             str(r.get("cells")) if _present(r.get("cells")) else ""]
+    return " ".join(p for p in parts if p) or str(r.get("label", "case"))
+
+
+def _present(v: Any) -> bool:
+    if v is None:
+        return False
+    try:
+        return not (isinstance(v, float) and math.isnan(v)) and not pd.isna(v)
+    except (TypeError, ValueError):
+        return True
+
+
+def _passed(v: Any) -> bool | None:
+    if not _present(v):
+        return None
+    if isinstance(v, str):
+        return v.strip().lower() in ("true", "1", "yes", "pass")
+    return bool(v)
+
+
+def _patch(ctx: _Ctx) -> None:
+    """Section: patch-test table (every case, PASS/FAIL) and the L2 error bar chart."""
+    doc, df = ctx.doc, ctx.df
+    doc.heading("Patch tests")
+    if df.empty:
+        doc.para("No patch-test rows.")
+        return
+    for col in ("integration", "order", "nodes", "max_error", "l2_error", "passed"):
+        if col not in df.columns:
+            ctx.note(f'patch tests: column "{col}" is missing from results.parquet')
+    status = df["status"].astype(str) if "status" in df.columns else pd.Series("ok", index=df.index)
+    rows, n_pass, n_ok = [], 0, 0
+    for i, r in df.iterrows():
+        if status.loc[i] != "ok":
+            result = f"run {status.loc[i]}"
+        else:
+            n_ok += 1
+            passed = _passed(r.get("passed"))
+            if passed is None:  # no passed flag: judge on the errors against the threshold
+                errs = [_float(r.get(c), float("nan")) for c in ("max_error", "l2_error")]
+                finite = [e for e in errs if np.isfinite(e)]
+                passed = bool(finite) and all(e < PATCH_TOL for e in finite)
+            n_pass += passed
+            result = "PASS" if passed else "FAIL"
+        rows.append([_value(r.get("problem")), _value(r.get("method")), _value(r.get("integration")),
+                     _value(r.get("order")), _value(r.get("cells")), _value(r.get("nodes")),
+                     fmt(_float(r.get("max_error"), float("nan"))), fmt(_float(r.get("l2_error"), float("nan"))),
+                     result])
+    doc.para(f"{n_pass} of {n_ok} completed cases pass (relative errors below {PATCH_TOL:.0e}); "
+             f"{len(df) - n_ok} runs did not complete.")
+    doc.table(["problem", "method", "integration", "order", "cells", "nodes", "max_error", "l2_error", "result"], rows)
+    ok = ctx.ok
+    if ok.empty or not np.isfinite(_num(ok, "l2_error")).any():
+        ctx.note("patch tests: no finite l2_error in an ok run, no bar chart")
+        return
+    bars = pd.DataFrame({"nodes": ok["nodes"].astype(str) if "nodes" in ok.columns else "nodes",
+                         "case": [_case_name(r) for _, r in ok.iterrows()],
+                         "l2_error": _num(ok, "l2_error").to_numpy()})
+    path = figs.patch_figure(bars, ctx.figdir / "patch_l2.png", PATCH_TOL)
+    ctx.figure(path, f"relative L2 error per patch-test case grouped by node set; pass line at {PATCH_TOL:.0e}")
+
+
+def _modes(ctx: _Ctx) -> None:
+    """Section: zero-energy mode counts, energy_ratio_min vs h with slopes, and the mode pictures."""
+    doc = ctx.doc
+    doc.heading("Zero-energy modes")
+    ok = ctx.ok
+    if ok.empty:
+        doc.para("No ok runs: no mode analysis to show.")
+        return
+    for col in ("n_zero", "n_rigid", "n_spurious", "energy_ratio_min", "energy_ratio_max", "h"):
+        if col not in ok.columns:
+            ctx.note(f'modes: column "{col}" is missing from results.parquet')
+    keys = curve_key(ok)
+    order = pd.DataFrame({"k": keys.to_numpy(), "h": -_num(ok, "h").fillna(-np.inf).to_numpy()}, index=ok.index)
+    order = order.sort_values(["k", "h"], kind="stable").index
+    rows = [[keys.loc[i], fmt(_num(ok, "h").loc[i]), fmt_int(_num(ok, "n_dof").loc[i]),
+             fmt_int(_num(ok, "n_zero").loc[i]), fmt_int(_num(ok, "n_rigid").loc[i]),
+             fmt_int(_num(ok, "n_spurious").loc[i]), fmt(_num(ok, "energy_ratio_min").loc[i]),
+             fmt(_num(ok, "energy_ratio_max").loc[i])] for i in order]
+    doc.para("Zero eigenvalues of the stiffness matrix: rigid-body modes are expected, any other zero "
+             "(spurious) mode means an unstable discretisation. energy_ratio_min is the smallest non-rigid "
+             "energy ratio.")
+    doc.table(["label", "h", "n_dof", "n_zero", "n_rigid", "n_spurious", "energy_ratio_min", "energy_ratio_max"], rows)
+    spurious = sorted({keys.loc[i] for i in ok.index if _num(ok, "n_spurious").loc[i] > 0})
+    if spurious:
+        doc.para(f"Spurious zero-energy modes found for: {', '.join(spurious)}.")
+
+    if np.isfinite(_num(ok, "energy_ratio_min")).any() and np.isfinite(_num(ok, "h")).any():
+        curves = _curves(ok, {"h": "h", "energy_ratio_min": "energy_ratio_min"})
+        path = figs.modes_figure(curves, ctx.figdir / "modes_energy_ratio.png", ctx.colour())
+        ctx.figure(path, "energy_ratio_min against h, fitted slope in the legend (falling = spurious low-energy modes)")
+        slope_rows = []
+        for name, d in curves.items():
+            p = fit_slope(d["h"], d["energy_ratio_min"])
+            slope_rows.append([name, fmt_int(n_levels(d["h"], d["energy_ratio_min"])),
+                               fmt_rate(p) if np.isfinite(p) else "needs >= 2 levels"])
+        doc.table(["label", "levels", "slope of energy_ratio_min vs h"], slope_rows)
+    else:
+        ctx.note("modes: no finite energy_ratio_min with h in an ok run, no ratio plot")
+
+    if "mode_png" not in ok.columns:
+        return
+    doc.heading("Mode pictures", 3)
+    missing = []
+    for i in order:
+        rel = ok.loc[i, "mode_png"]
+        if not _present(rel) or not str(rel):
+            continue
+        path = ctx.out / str(rel)
+        if path.is_file():
+            ctx.doc.figure(path, f"{keys.loc[i]}, h = {fmt(_num(ok, 'h').loc[i])}: lowest non-rigid mode")
+        else:
+            missing.append(str(rel))
+    if missing:
+        ctx.note(f"mode pictures listed but not found: {', '.join(dict.fromkeys(missing))}")
+
+
+def _failures(ctx: _Ctx) -> None:
+    """Section: every run whose status is not "ok", with its error message."""
+    doc, df = ctx.doc, ctx.df
+    doc.heading("Failed runs")
+    if "status" not in df.columns or df.empty:
+        doc.para("No failed runs." if not df.empty else "No runs.")
+        return
+    bad = df[df["status"].astype(str) != "ok"]
+    if bad.empty:
+        doc.para("No failed runs.")
+        return
+    shown = {"run_id", "label", "problem", "method", "status", "error"}
+    swept = [c for c in dict.fromkeys(ctx.study.get("swept") or []) if c in df.columns and c not in shown]
+    doc.para(f"{len(bad)} of {len(df)} runs did not finish ok (run_id: first 12 characters of runs/<run_id>).")
+    rows = []
+    for _, r in bad.iterrows():
+        rows.append([str(r.get("run_id", "-"))[:12], _value(r.get("label")), _value(r.get("problem")),
+                     _value(r.get("method")), *[_value(r.get(c)) for c in swept], _value(r.get("status")),
+                     _value(r.get("error")) if _present(r.get("error")) else "(no message recorded)"])
+    doc.table(["run_id", "label", "problem", "method", *swept, "status", "error"], rows)
+
+
+def _environment(ctx: _Ctx) -> None:
+    """Section: where and how the study ran (from study.json) and the versions in the results."""
+    doc, study = ctx.doc, ctx.study
+    doc.heading("Environment")
+    env = study.get("environment") or {}
+    rows = [["created", _value(study.get("created"))], ["python", _value(env.get("python"))],
+            ["machine", _value(env.get("machine"))]]
+    if "cpus" in env:
+        rows.append(["cpus", _value(env.get("cpus"))])
+    if "version" in ctx.df.columns:
+        rows.append(["meshverify version(s) in results",
+                     ", ".join(str(v) for v in dict.fromkeys(ctx.df["version"].dropna().tolist())) or "-"])
+    doc.table(["item", "value"], rows)
+    if study.get("command"):
+        doc.para("Command line:")
+        doc.code(str(study["command"]))
+    packages = env.get("packages") or {}
+    if packages:
+        doc.table(["package", "version"], [[str(k), str(v)] for k, v in sorted(packages.items())])
+    elif study:
+        doc.para("study.json lists no package versions.")
+
+
+def _value(v: Any) -> str:
+    """A table cell for a raw value: numbers in scientific notation, integers as such, None as "-"."""
+    if not _present(v):
+        return "-"
+    if isinstance(v, bool | np.bool_):
+        return "yes" if v else "no"
+    if isinstance(v, int | np.integer):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        return str(int(v)) if float(v).is_integer() and abs(v) < 1e6 else fmt(v)
+    return str(v)
