@@ -28,7 +28,6 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse.linalg as spla
 from skfem import (
     Basis,
     BilinearForm,
@@ -46,6 +45,7 @@ from skfem import (
 from skfem import solve as skfem_solve
 
 from meshverify.errors import SceneError, SolveError
+from meshverify.linalg import direct_solve
 
 from .mesh import mesh_from_nodes, part_facets
 from .solution import FemSolution
@@ -143,7 +143,7 @@ def _check_supported(problem: Problem, dirichlet: list) -> None:
 
 # ---- solvers ------------------------------------------------------------------------------
 def _direct(A, b, **_):
-    return spla.spsolve(A.tocsc(), b, permc_spec="MMD_AT_PLUS_A")
+    return direct_solve(A, b)
 
 
 def _amg_solver(B: np.ndarray, info: dict[str, Any]):

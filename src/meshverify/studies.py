@@ -411,7 +411,7 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
         if study.kind == "patch":
             m = run.scene["method"]
             gauss = m.get("integration") == "gauss"
-            row.update(integration=m.get("integration", m.get("element")), order=m.get("order"),
+            row.update(integration=m.get("integration", m.get("element")), order=m.get("order") if gauss else None,
                        cells=("misaligned" if m.get("offset") else "aligned") if gauss else None,
                        nodes=run.scene["nodes"]["kind"], max_error=errs.get("max_rel", np.nan),
                        l2_error=errs.get("l2", np.nan), passed=bool(rec.get("passed", False)))

@@ -18,7 +18,6 @@ from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from ..context import RunContext
 from ..errors import SolveError
@@ -27,6 +26,7 @@ from ..integration.gauss import gauss_rule
 from ..integration.rule import IntegrationRule, Operators
 from ..integration.scni import scni_rule
 from ..kernels import WINDOWS
+from ..linalg import direct_solve, have_pardiso
 from ..methods import Method, register_method
 from ..schema import Option
 from ..solution import Solution
@@ -190,18 +190,10 @@ def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
             raise SolveError(f"AMG-CG did not converge: relative residual {residuals[-1] / residuals[0]:.2e} "
                              f"after {len(residuals)} iterations (try method.solver = 'direct')")
         return x
-    if solver in ("auto", "pardiso"):
-        try:  # optional: MKL PARDISO (nested dissection), 2.6x faster than SuperLU at 2e5 dofs
-            import pypardiso
-        except ImportError:
-            if solver == "pardiso":
-                raise SolveError("method.solver = 'pardiso' needs the optional package pypardiso "
-                                 "(pip install -e '.[fast]')") from None
-        else:
-            return pypardiso.spsolve(K.tocsr(), f)
-    # minimum degree on A^T + A: RK stiffness is symmetric; 2x faster than COLAMD on it
-    lu = spla.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A")
-    return lu.solve(f)
+    if solver == "pardiso" and not have_pardiso():
+        raise SolveError("method.solver = 'pardiso' needs the optional package pypardiso (pip install -e '.[fast]')")
+    # PARDISO when installed (2.6x faster than SuperLU at 2e5 RK dofs), else SuperLU/MMD
+    return direct_solve(K, f, "superlu" if solver == "direct" else "auto")
 
 
 def shape_function_of(opts: dict, nodes) -> Callable[[np.ndarray, bool], RKShape]:
