@@ -57,6 +57,7 @@ def _exit_with_parent() -> None:
 
 def _run_case(case: dict) -> dict:
     _exit_with_parent()
+    from .linalg import have_pardiso
     from .run import run_scene
     from .scene import scene_from_dict
 
@@ -80,6 +81,7 @@ def _run_case(case: dict) -> dict:
         "energy_error": record["errors"].get("energy"),
         "timings": record["timings"],
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "direct_solver": "pardiso" if have_pardiso() else "superlu",
     }
 
 

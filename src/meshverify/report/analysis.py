@@ -157,7 +157,8 @@ def rates_table(
 
     Columns: curve, label, norm, levels (distinct h with a finite error), h_min, err_finest,
     fitted (all levels), fitted_finest3 (three smallest h), expected (NaN if none), result
-    ("PASS" / "FAIL" when |fitted - expected| <= tolerance or not, "-" without an expectation,
+    ("PASS" / "FAIL" when |fitted_finest3 - expected| <= tolerance or not (the all-level fit where
+    there are fewer than three levels), "-" without an expectation,
     "n/a" when an expectation exists but the curve has fewer than 2 levels). ok rows only.
     """
     ok = ok_rows(df)
@@ -183,7 +184,9 @@ def rates_table(
             elif np.isnan(fitted):
                 result = "n/a"
             else:
-                result = "PASS" if abs(fitted - expected) <= tolerance + 1e-12 else "FAIL"
+                # judged on the asymptotic part: the three finest levels where there are three or more
+                judged = fitted3 if np.isfinite(fitted3) else fitted
+                result = "PASS" if abs(judged - expected) <= tolerance + 1e-12 else "FAIL"
             out.append({"curve": curve, "label": label, "norm": norm, "levels": n_levels(h, err),
                         "h_min": float(x[0]), "err_finest": float(y[0]), "fitted": fitted,
                         "fitted_finest3": fitted3, "expected": expected, "result": result})

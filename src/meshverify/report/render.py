@@ -287,7 +287,8 @@ def _convergence(ctx: _Ctx) -> None:
     if table.empty:
         doc.para("No label has a finite error in a fitted norm.")
         return
-    doc.para(f"PASS when |fitted - expected| <= {ctx.tolerance:g} (fitted over all levels); "
+    doc.para(f"PASS when |fitted - expected| <= {ctx.tolerance:g}, fitted over the three finest levels "
+             "(over all levels where there are fewer); "
              '"-" = no expected rate given; "n/a" = expected rate given but fewer than 2 levels.')
     rows = []
     for _, r in table.iterrows():
