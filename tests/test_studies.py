@@ -66,7 +66,7 @@ def test_results_table_and_failure_recorded(local_run):
     assert (broken.status == "failed").all() and broken.error.str.contains("RK moment matrix").all()
     p1 = ok[ok.label == "fem-P1"].sort_values("h")
     slope = np.polyfit(np.log(p1.h), np.log(p1.err_l2), 1)[0]
-    assert 1.6 < slope < 2.4  # two coarse levels of P1: about 2
+    assert slope == pytest.approx(1.90, abs=0.05)  # P1 from h = 1/4 to 1/8: 1.90, approaching 2
     assert {"t_assemble", "t_solve", "t_total", "n_dof", "nodes.spacing", "version"} <= set(table.columns)
     meta = json.loads((out / "study.json").read_text())
     assert meta["expected_rates"] == {"fem-P1": {"l2": 2.0, "h1": 1.0}} and meta["environment"]["packages"]
