@@ -198,3 +198,21 @@ def test_too_small_support_fails_the_run_with_a_diagnosis(cli, write_scene, tmp_
     record = json.loads((tmp_path / "o" / "result.json").read_text())
     assert record["status"] == "failed" and "neighbours within the support" in record["error"]
     assert not (tmp_path / "o" / "fields.vtu").exists()
+
+
+def test_patch_on_a_users_mesh_file(tmp_path):
+    """Nodes read from a mesh file (meshio): SCNI and FEM (on the file's triangles) pass the patch test."""
+    import meshio
+    from scipy.spatial import Delaunay
+
+    from meshverify.geometry import QuadDomain
+    from meshverify.nodes import make_nodes
+
+    pts = make_nodes(QuadDomain.box(0, 1, 0, 1), "random", 0.1, seed=7).points
+    path = tmp_path / "user.msh"
+    meshio.write(path, meshio.Mesh(np.column_stack([pts, np.zeros(len(pts))]), [("triangle", Delaunay(pts).simplices)]))
+    for method in ({"name": "rkpm", "integration": "scni"}, {"name": "fem", "element": "P1"}):
+        record = run_scene(scene_from_dict({"problem": {"name": "patch_linear"},
+                                            "nodes": {"kind": "file", "file": str(path)}, "method": method}))
+        assert record["status"] == "ok" and record["n_nodes"] == len(pts)
+        assert record["errors"]["l2"] < 1e-10 and record["errors"]["max_abs"] < 1e-10
