@@ -69,7 +69,8 @@ def _field_data(scene: Scene, problem, solution: Solution, points: np.ndarray) -
     """The point data asked for by [outputs] fields, computed only if asked."""
     fields = set(scene.outputs.fields)
     data: dict[str, np.ndarray] = {}
-    uh = solution.evaluate(points)
+    need_grad = bool(fields & {"grad", "strain", "stress"})
+    uh, g = solution.evaluate_and_gradient(points) if need_grad else (solution.evaluate(points), None)
     data["u"] = _pad3(uh)
     exact = problem.has_exact and not scene.effects
     if exact and fields & {"exact", "error"}:
@@ -78,8 +79,7 @@ def _field_data(scene: Scene, problem, solution: Solution, points: np.ndarray) -
             data["u_exact"] = _pad3(u)
         if "error" in fields:
             data["u_error"] = _pad3(u - uh)
-    if fields & {"grad", "strain", "stress"}:
-        g = solution.gradient(points)
+    if need_grad:
         if "grad" in fields:
             data["grad_u"] = g.reshape(len(points), -1)
         if problem.kind == "elasticity":

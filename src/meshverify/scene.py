@@ -116,15 +116,21 @@ class Scene:
         return make_problem(self.problem.name, dict(self.problem.params), self.material)
 
 
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """Parse a TOML file; a missing file or a syntax error is one clear message naming ``what``."""
+    path = Path(path)
+    if not path.is_file():
+        raise MeshverifyError(f"{what} file {str(path)!r} does not exist")
+    try:
+        return tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise MeshverifyError(f"{what} file {str(path)!r} is not valid TOML: {exc}") from None
+
+
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a TOML scene file."""
     path = Path(path)
-    if not path.is_file():
-        raise MeshverifyError(f"scene file {str(path)!r} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise MeshverifyError(f"scene file {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "scene")
     data.setdefault("name", path.stem)
     return scene_from_dict(data, source=str(path))
 

@@ -37,7 +37,6 @@ import platform
 import sys
 import tempfile
 import time
-import tomllib
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -49,7 +48,7 @@ import numpy as np
 
 from . import __version__
 from .errors import MeshverifyError, SceneError
-from .scene import scene_from_dict
+from .scene import read_toml, scene_from_dict
 from .schema import Option, check_unknown_keys, validate_table
 
 __all__ = ["Study", "load_study", "expand_runs", "run_study", "results_table", "method_label"]
@@ -142,12 +141,7 @@ STUDY_KEYS = {
 def load_study(path: str | Path, quick: bool = False) -> Study:
     """Read, expand and validate a study file; every expanded scene is validated before any runs."""
     path = Path(path)
-    if not path.is_file():
-        raise MeshverifyError(f"study file {str(path)!r} does not exist")
-    try:
-        data = tomllib.loads(path.read_text())
-    except tomllib.TOMLDecodeError as exc:
-        raise MeshverifyError(f"study file {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "study")
     return study_from_dict(data, source=str(path), quick=quick, root=path.parent)
 
 
@@ -162,7 +156,7 @@ def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool
         scene_path = (root or Path(".")) / base
         if not scene_path.is_file():
             raise SceneError("base", base, "the path of an existing scene file", "does not exist")
-        base = tomllib.loads(scene_path.read_text())
+        base = read_toml(scene_path, "scene")
     if not isinstance(base, dict):
         raise SceneError("base", base, "a scene table", "is not a table")
     sweep = values["sweep"]

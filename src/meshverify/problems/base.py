@@ -152,6 +152,10 @@ class Problem(ABC):
     def exact_neumann(self, part: str) -> BoundaryCondition:
         return BoundaryCondition(part, "neumann", self.exact_traction)
 
+    def exact_mixed(self, dirichlet: tuple[str, ...], neumann: tuple[str, ...]) -> list[BoundaryCondition]:
+        """Exact displacement on the ``dirichlet`` parts, exact traction (flux) on the ``neumann`` ones."""
+        return [self.exact_dirichlet(p) for p in dirichlet] + [self.exact_neumann(p) for p in neumann]
+
 
 @dataclass
 class _Registry:

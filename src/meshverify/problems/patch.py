@@ -58,12 +58,7 @@ class _Patch(Problem):
         return QuadDomain.box(0.0, 1.0, 0.0, 1.0)
 
     def boundary_conditions(self):
-        return [
-            self.exact_dirichlet("left"),
-            self.exact_dirichlet("bottom"),
-            self.exact_neumann("right"),
-            self.exact_neumann("top"),
-        ]
+        return self.exact_mixed(("left", "bottom"), ("right", "top"))
 
     def exact_u(self, x: np.ndarray) -> np.ndarray:
         X, Y = x[:, 0], x[:, 1]

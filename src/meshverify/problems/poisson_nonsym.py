@@ -35,12 +35,7 @@ class PoissonNonsym(Problem):
         return (3.0 * np.exp(x[:, 0]) * np.sin(2.0 * x[:, 1]) - 2.0 * x[:, 1])[:, None]
 
     def boundary_conditions(self):
-        return [
-            self.exact_dirichlet("left"),
-            self.exact_dirichlet("bottom"),
-            self.exact_neumann("right"),
-            self.exact_neumann("top"),
-        ]
+        return self.exact_mixed(("left", "bottom"), ("right", "top"))
 
     def exact_u(self, x: np.ndarray) -> np.ndarray:
         return (np.exp(x[:, 0]) * np.sin(2.0 * x[:, 1]) + x[:, 0] ** 2 * x[:, 1])[:, None]
