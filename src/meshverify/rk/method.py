@@ -192,7 +192,7 @@ def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
         return x
     if solver == "pardiso" and not have_pardiso():
         raise SolveError("method.solver = 'pardiso' needs the optional package pypardiso (pip install -e '.[fast]')")
-    # PARDISO when installed (2.6x faster than SuperLU at 2e5 RK dofs), else SuperLU/MMD
+    # PARDISO when installed (SCNI, 2e5 dofs: 26 s against 50 s for SuperLU), else SuperLU/MMD
     return direct_solve(K, f, "superlu" if solver == "direct" else "auto")
 
 
