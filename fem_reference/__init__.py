@@ -113,6 +113,9 @@ FEM_METHOD = Method(
     options=OPTIONS,
     effects=frozenset({"gravity", "dynamics"}),
     order=_order,
+    label=lambda o: f"fem-{o.get('element', 'P1')}",
+    analyses=frozenset({"static", "explicit"}),
+    explicit_problems=frozenset({"oscillating_plate", "taylor_bar"}),
     description="scikit-fem reference: Lagrange P1/P2 triangles or Q1/Q2 quads on the scene's nodes",
 )
 

@@ -27,7 +27,12 @@ def spacing_for(n_nodes: float) -> float:
     return (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)
 
 
-def bench_cases(sizes: Iterable[float], integrations: Iterable[str] = ("scni", "gauss", "dni", "mscni")) -> list[dict]:
+def bench_cases(sizes: Iterable[float], integrations: Iterable[str] | None = None) -> list[dict]:
+    """RKPM with each integration (default: every registered scheme) next to FEM P1 and P2."""
+    if integrations is None:
+        from .integration import schemes
+
+        integrations = tuple(schemes())
     cases = []
     for n in sizes:
         h = spacing_for(n)
@@ -58,8 +63,8 @@ def _exit_with_parent() -> None:
 def _run_case(case: dict) -> dict:
     _exit_with_parent()
     from .linalg import have_pardiso
+    from .loader import scene_from_dict
     from .run import run_scene
-    from .scene import scene_from_dict
 
     # warm-up on a coarse grid so that compiled kernels (numba) are loaded before the timed run
     run_scene(scene_from_dict({"problem": {"name": "timoshenko_beam"}, "nodes": {"kind": "grid", "spacing": 4.0},
@@ -147,8 +152,8 @@ def plate_thickness_count(n_particles: float) -> int:
 
 def _run_sph_case(case: dict) -> dict:
     _exit_with_parent()
+    from .loader import scene_from_dict
     from .run import run_scene
-    from .scene import scene_from_dict
 
     k, steps = case["k"], case["steps"]
     dx = 0.02 / k

@@ -53,8 +53,8 @@ def format_result(record: dict[str, Any]) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from .loader import load_scene
     from .run import run_scene
-    from .scene import load_scene
 
     scene = load_scene(args.scene)
     record = run_scene(scene, args.out)
@@ -105,8 +105,8 @@ def _cmd_patch(args: argparse.Namespace) -> int:
 
 
 def _cmd_modes(args: argparse.Namespace) -> int:
+    from .loader import load_scene
     from .modes import analyse_modes
-    from .scene import load_scene
 
     scene = load_scene(args.scene)
     result = analyse_modes(scene, k=args.k)
@@ -162,7 +162,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return 0
 
     sizes = [1e3, 4e3] if args.quick else [float(v) for v in (args.sizes or "1e4,1e5,2.5e5").split(",")]
-    integrations = [v.strip() for v in args.integrations.split(",")]
+    integrations = [v.strip() for v in args.integrations.split(",")] if args.integrations else None
     cases = bench_cases(sizes, integrations)
 
     def progress(done: int, total: int, row: dict) -> None:
@@ -239,7 +239,7 @@ def _cmd_methods(args: argparse.Namespace) -> int:
 
     for name, m in sorted(available_methods().items()):
         print(f"{name:8s} {m.description}")
-        for key, opt in m.options.items():
+        for key, opt in m.schema().items():
             print(f"{'':8s}   {key} = {opt.default!r}   {opt.describe()}   {opt.doc}")
         print(f"{'':8s}   effects: {', '.join(sorted(m.effects)) or '(none)'}")
     return 0
@@ -287,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "1e4,1e5,2.5e5, sph 1593,1e4,1e5, pd 1e5,1e6,1e7 bonds")
     bn.add_argument("--steps", default="1000", help="sph: time steps per size (one value, or one per size)")
     bn.add_argument("--pysph", help="sph: python interpreter of a venv with PySPH, to run its example alongside")
-    bn.add_argument("--integrations", default="scni,gauss,dni,mscni", help="RKPM integrations to time")
+    bn.add_argument("--integrations", default=None, help="RKPM integrations to time (default: every registered scheme)")
     bn.add_argument("--quick", action="store_true", help="two small sizes (a smoke run)")
     bn.add_argument("--out", help="write bench.json here")
     bn.add_argument("--json", action="store_true", help="print the rows as JSON")

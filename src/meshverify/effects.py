@@ -50,14 +50,19 @@ EFFECTS: dict[str, Effect] = {
         ),
         Effect(
             "plasticity",
-            "J2 plasticity with linear isotropic hardening",
+            "J2 plasticity with linear isotropic hardening (hypoelastic, Jaumann rate, radial return)",
             {"yield_stress": Option("float", doc="initial yield stress", low=0.0),
-             "hardening": Option("float", 0.0, "isotropic hardening modulus", low=0.0, low_inclusive=True)},
+             "hardening": Option("float", 0.0, "linear isotropic hardening modulus", low=0.0, low_inclusive=True)},
         ),
         Effect(
             "contact",
-            "penalty contact between bodies",
-            {"penalty": Option("float", 1.0, "penalty factor relative to E/h", low=0.0),
+            "frictionless (or Coulomb) rigid wall: the plane through `point` with outward `normal`",
+            {"point": Option("list[float]", [0.0, 0.0], "a point of the wall plane",
+                             check=lambda v: None if len(v) == 2 else "a list of two numbers"),
+             "normal": Option("list[float]", [0.0, 1.0], "the wall's normal, pointing into the body side",
+                              check=lambda v: None if len(v) == 2 and (v[0] ** 2 + v[1] ** 2) > 0 else
+                              "a non-zero list of two numbers"),
+             "lift_off": Option("bool", True, "nodes may leave the wall (false: held on it once in contact)"),
              "friction": Option("float", 0.0, "Coulomb friction coefficient", low=0.0, low_inclusive=True)},
         ),
         Effect(

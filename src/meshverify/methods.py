@@ -1,8 +1,11 @@
 """The one registry through which the runner finds every method.
 
-A method is ``solve(ctx: RunContext) -> Solution`` plus the schema of its [method] table and the
-effects it supports. Methods register themselves here; the FEM reference does it through the
-``meshverify.methods`` entry point (so the core never imports skfem).
+A method is ``solve(ctx: RunContext) -> Solution`` plus the schema of its [method] table, the
+effects it supports and its capabilities (dimensions, problem kinds, static and/or explicit
+analyses), which the scene loader checks against what the problem needs before anything runs.
+Methods register themselves here; the FEM reference does it through the ``meshverify.methods``
+entry point (so the core never imports skfem). A third-party method does the same: a module that
+calls ``register_method(Method(...))`` from a function named in its package's entry points.
 """
 
 from __future__ import annotations
@@ -27,23 +30,47 @@ __all__ = ["Method", "register_method", "get_method", "available_methods"]
 class Method:
     """A registered method.
 
-    ``options``: schema of the keys of [method] besides ``name``; ``effects``: effects it can add
-    to its step; ``kinds``: problem kinds it solves; ``order(options)``: the polynomial order
-    that selects the problem's expected rates.
+    ``options``: schema of the keys of [method] besides ``name`` (a dict, or a function returning
+    one when the schema depends on another registry, as RKPM's on the integration schemes);
+    ``effects``: effects it can add to its step; ``order(options)``: the polynomial order that
+    selects the problem's expected rates; ``label(options)``: the short curve label of its runs.
+
+    Capabilities, checked by the loader against the problem (``meshverify.loader``):
+    ``kinds`` (problem kinds), ``dimensions`` (1, 2, 3), ``analyses`` ("static": a solve without
+    ``effects.dynamics``; "explicit": with it), ``explicit_problems`` (None: any problem whose
+    analyses include "explicit"; else only these names), ``free_body`` (solves problems without
+    essential boundary conditions), ``traction`` (applies traction boundary data), and ``check``:
+    a last method-specific check ``check(problem, options, effects)`` that raises SceneError
+    (e.g. the Poisson ratio that bond-based peridynamics can represent).
     """
 
     name: str
     solve: Callable[[RunContext], Solution]
-    options: dict[str, Option]
+    options: dict[str, Option] | Callable[[], dict[str, Option]]
     effects: frozenset[str] = frozenset()
     kinds: frozenset[str] = frozenset({"poisson", "elasticity"})
     description: str = ""
     order: Callable[[dict[str, Any]], int] = field(default=lambda options: 1)
+    label: Callable[[dict[str, Any]], str] | None = None
+    dimensions: frozenset[int] = frozenset({2})
+    analyses: frozenset[str] = frozenset({"static"})
+    explicit_problems: frozenset[str] | None = None
+    free_body: bool = False
+    traction: bool = True
+    check: Callable[[Any, dict[str, Any], dict[str, Any]], None] | None = None
     #: operators of a free body for `meshverify modes`: ctx -> {"K", "K_ref", "M", "rigid"}
     free_operators: Callable[[RunContext], dict[str, Any]] | None = None
     #: particle methods build their own particles (``meshverify.particles``) instead of the
     #: scene's node set, and return a ``ParticleSolution``
     particles: bool = False
+
+    def schema(self) -> dict[str, Option]:
+        """The [method] options (read at call time, so registries it depends on are current)."""
+        return dict(self.options() if callable(self.options) else self.options)
+
+    def run_label(self, options: dict[str, Any]) -> str:
+        """The short label of a run with these options (curves and tables group by it)."""
+        return self.label(options) if self.label is not None else self.name
 
 
 _METHODS: dict[str, Method] = {}

@@ -20,7 +20,10 @@ import numpy as np
 from .problems import Problem
 from .solution import Solution
 
-__all__ = ["integrate", "l2_norm", "error_norms", "nodal_error"]
+__all__ = ["integrate", "l2_norm", "error_norms", "nodal_error", "PATCH_TOL"]
+
+#: a patch test passes when the relative L2 and max errors are below this (round-off level)
+PATCH_TOL = 1e-10
 
 QUAD_ORDER = 5
 

@@ -12,29 +12,30 @@ from typing import Any
 
 import numpy as np
 
+from .integration import schemes
+from .loader import scene_from_dict
+from .norms import PATCH_TOL
 from .run import run_scene
-from .scene import scene_from_dict
 
-__all__ = ["patch_cases", "run_patch_suite", "format_rows", "PASS_TOL"]
-
-PASS_TOL = 1e-10
+__all__ = ["patch_cases", "run_patch_suite", "score_patch", "format_rows", "PATCH_TOL"]
 
 
 def patch_cases(quadratic: bool = True, gauss_orders: Iterable[int] = range(1, 7)) -> list[dict[str, Any]]:
-    """The [method] tables of the suite, with the problem each one is tested on."""
+    """The [method] tables of the suite, with the problem each one is tested on: FEM, then every
+    registered integration scheme with each of its ``patch_variants`` (Gauss: ``gauss_orders``
+    on aligned and misaligned cells)."""
+    orders = set(gauss_orders)
     cases: list[dict[str, Any]] = []
     for problem, basis, element in (("patch_linear", 1, "P1"), ("patch_quadratic", 2, "P2")):
         if problem == "patch_quadratic" and not quadratic:
             continue
         cases.append({"problem": problem, "method": {"name": "fem", "element": element}})
-        for order in gauss_orders:
-            for offset in (0.0, 0.5):
+        for name, scheme in schemes().items():  # every registered integration scheme
+            for variant in scheme.patch_variants:
+                if "order" in variant and variant["order"] not in orders:
+                    continue
                 cases.append({"problem": problem, "method": {
-                    "name": "rkpm", "basis": basis, "support": basis + 1.0, "integration": "gauss",
-                    "order": order, "offset": offset}})
-        for integration in ("dni", "scni"):
-            cases.append({"problem": problem, "method": {
-                "name": "rkpm", "basis": basis, "support": basis + 1.0, "integration": integration}})
+                    "name": "rkpm", "basis": basis, "support": basis + 1.0, "integration": name, **variant}})
     return cases
 
 
@@ -44,7 +45,7 @@ def _row(case: dict[str, Any], nodes: dict[str, Any], record: dict[str, Any], to
         integration, order = m["element"], int(m["element"][1])
     else:
         integration = m["integration"]
-        order = m.get("order") if integration == "gauss" else None
+        order = m.get("order")
     err = record["errors"]
     l2 = err.get("l2", float("nan"))
     mx = err.get("max_rel", float("nan"))
@@ -53,13 +54,13 @@ def _row(case: dict[str, Any], nodes: dict[str, Any], record: dict[str, Any], to
         "method": m["name"],
         "integration": integration,
         "order": order,
-        "cells": ("misaligned" if m.get("offset") else "aligned") if m.get("integration") == "gauss" else None,
+        "cells": ("misaligned" if m.get("offset") else "aligned") if "offset" in m else None,
         "basis": m.get("basis"),
         "nodes": nodes["kind"] if nodes["kind"] != "file" else f"file:{nodes['file']}",
         "n_nodes": record["n_nodes"],
         "max_error": mx,
         "l2_error": l2,
-        "passed": bool(record["status"] == "ok" and l2 < tol and mx < tol),
+        "passed": record["passed"],
         "status": record["status"],
         "error": record.get("error"),
     }
@@ -69,7 +70,7 @@ def run_patch_suite(
     node_sets: Iterable[dict[str, Any]],
     cases: list[dict[str, Any]] | None = None,
     material: dict[str, Any] | None = None,
-    tol: float = PASS_TOL,
+    tol: float = PATCH_TOL,
     progress: Callable[[int, int], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every case on every node set (a [nodes] table each); one row per run."""
@@ -88,13 +89,22 @@ def run_patch_suite(
             }
             if material:
                 scene["material"] = dict(material)
-            record = run_scene(scene_from_dict(scene))
-            if record["status"] == "ok":
-                record["errors"]["max_rel"] = record["errors"]["max_abs"] / _max_exact(scene)
+            record = score_patch(run_scene(scene_from_dict(scene)), scene, tol)
             rows.append(_row(case, nodes, record, tol))
             if progress:
                 progress(len(rows), total)
     return rows
+
+
+def score_patch(record: dict[str, Any], scene: dict[str, Any], tol: float = PATCH_TOL) -> dict[str, Any]:
+    """Add ``errors.max_rel`` (max error over the largest exact value) and ``passed`` (both the
+    relative L2 and max errors below ``tol``) to a patch run's record; returns it."""
+    if record["status"] == "ok":
+        record["errors"]["max_rel"] = record["errors"]["max_abs"] / _max_exact(scene)
+        record["passed"] = bool(record["errors"]["l2"] < tol and record["errors"]["max_rel"] < tol)
+    else:
+        record["passed"] = False
+    return record
 
 
 def _max_exact(scene: dict[str, Any]) -> float:

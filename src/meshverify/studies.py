@@ -48,7 +48,7 @@ import numpy as np
 
 from . import __version__
 from .errors import MeshverifyError, SceneError
-from .scene import read_toml, scene_from_dict
+from .loader import read_toml, scene_from_dict
 from .schema import Option, check_unknown_keys, validate_table
 
 __all__ = ["Study", "load_study", "expand_runs", "run_study", "results_table", "method_label"]
@@ -90,27 +90,14 @@ class Study:
 
 
 def method_label(method: dict[str, Any]) -> str:
-    """A short curve label: fem-P2, rkpm-scni, rkpm-gauss-o4, rkpm-scni-q (quadratic basis)."""
+    """The curve label of a run: an explicit ``label``, else the method's own ``Method.run_label``
+    (fem-P2, rkpm-scni, rkpm-gauss-o4, rkpm-scni-q, sph-tl, pd-lps, ...)."""
     if method.get("label"):
         return str(method["label"])
-    name = method.get("name", "?")
-    if name == "fem":
-        return f"fem-{method.get('element', 'P1')}"
-    if name == "rkpm":
-        integ = method.get("integration", "scni")
-        label = f"rkpm-{integ}"
-        if integ == "gauss":
-            label += f"-o{method.get('order', 4)}"
-            if method.get("offset"):
-                label += "-shift"
-        if method.get("basis", 1) == 2:
-            label += "-q"
-        return label
-    if name == "sph":
-        return "sph-ul" if method.get("formulation") == "updated_lagrangian" else "sph-tl"
-    if name == "pd":
-        return f"pd-{method.get('model', 'bond')}" + ("-adr" if method.get("solver") == "adr" else "")
-    return name
+    from .methods import available_methods
+
+    m = available_methods().get(method.get("name", "?"))
+    return m.run_label(method) if m is not None else str(method.get("name", "?"))
 
 
 def _set_dotted(d: dict[str, Any], dotted: str, value: Any) -> None:
@@ -253,11 +240,9 @@ def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
 
             record = run_scene(scene, out)
             if kind == "patch" and record["status"] == "ok":
-                from .patch import PASS_TOL, _max_exact
+                from .patch import score_patch
 
-                record["errors"]["max_rel"] = record["errors"]["max_abs"] / _max_exact(run.scene)
-                record["passed"] = bool(record["errors"]["l2"] < PASS_TOL and record["errors"]["max_rel"] < PASS_TOL)
-                _write_json(out / "result.json", record)
+                _write_json(out / "result.json", score_patch(record, run.scene))
     except Exception as exc:  # noqa: BLE001 - recorded, the study goes on
         record = {"scene": run.scene, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
                   "timings": {"total": time.perf_counter() - t0}, "version": __version__}

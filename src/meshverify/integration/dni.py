@@ -15,6 +15,7 @@ import numpy as np
 from ..geometry import Domain
 from ..nodes import NodeSet
 from ..rk.shape import RKShape
+from . import Scheme, register_scheme
 from .rule import BoundaryOperators, IntegrationRule, Operators
 
 __all__ = ["dni_rule", "nodal_boundary"]
@@ -47,3 +48,10 @@ def dni_rule(domain: Domain, nodes: NodeSet, shape_fn: Callable[[np.ndarray, boo
         idx, normal, w = nodal_boundary(domain, nodes, name)
         boundary[name] = BoundaryOperators(nodes.points[idx], w, Phi[idx], Bx[idx], By[idx], normal)
     return IntegrationRule(dom, boundary, {"points": len(nodes)})
+
+
+register_scheme(Scheme(
+    "dni",
+    build=lambda domain, nodes, shape_fn, opts: dni_rule(domain, nodes, shape_fn),
+    description="direct nodal integration at the nodes (Beissel & Belytschko 1996): fails the patch test",
+))

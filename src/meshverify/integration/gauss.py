@@ -19,6 +19,8 @@ import shapely
 from ..geometry import Domain, _triangle_rule, gauss_legendre_01
 from ..nodes import NodeSet
 from ..rk.shape import RKShape
+from ..schema import Option
+from . import Scheme, register_scheme
 from .rule import BoundaryOperators, IntegrationRule, Operators
 
 __all__ = ["gauss_points", "gauss_rule"]
@@ -101,3 +103,24 @@ def gauss_rule(
         boundary[name] = BoundaryOperators(bp, bw, bs.matrix(), bx, by, bn)
     kind = "mesh" if mapped is not None else "grid"
     return IntegrationRule(dom, boundary, {"background": kind, "cells": n_cells, "points": len(pts), "order": order})
+
+
+def _label(opts: dict) -> str:
+    return f"gauss-o{opts.get('order', 4)}" + ("-shift" if opts.get("offset") else "")
+
+
+register_scheme(Scheme(
+    "gauss",
+    build=lambda domain, nodes, shape_fn, opts: gauss_rule(domain, nodes, shape_fn, opts["order"],
+                                                           opts["cells"] or None, opts["offset"]),
+    description="Gauss points on background cells (Dolbow & Belytschko 1999 for cell misalignment)",
+    options={
+        "order": Option("int", 4, "Gauss points per direction per cell (gauss)", low=0),
+        "cells": Option("int", 0, "background cells per direction (gauss; 0: cell size = spacing)", low=0,
+                        low_inclusive=True),
+        "offset": Option("float", 0.0, "shift of the background cells in cell sizes (gauss)", low=0.0,
+                         low_inclusive=True, high=1.0),
+    },
+    patch_variants=tuple({"order": order, "offset": offset} for order in range(1, 7) for offset in (0.0, 0.5)),
+    label=_label,
+))

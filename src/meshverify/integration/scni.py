@@ -23,6 +23,7 @@ import shapely
 from ..geometry import Domain, gauss_legendre_01
 from ..nodes import NodeSet, voronoi_cells
 from ..rk.shape import RKShape
+from . import Scheme, register_scheme
 from .rule import BoundaryOperators, IntegrationRule, Operators
 
 __all__ = ["scni_rule", "cell_edges"]
@@ -172,3 +173,10 @@ def _subcell_stabilization(x_nodes, vertices, edges, inc_cell, inc_edge, inc_sig
     centroid = (x_nodes[cell] + vertices[va] + vertices[vb]) / 3.0
     empty = sp.csr_matrix((nS, n))
     return Operators(centroid, alpha * np.abs(A_S), empty, dBx, dBy), nS
+
+
+register_scheme(Scheme(
+    "scni",
+    build=lambda domain, nodes, shape_fn, opts: scni_rule(domain, nodes, shape_fn, n_edge=opts["basis"] + 1),
+    description="stabilized conforming nodal integration, strain smoothed over Voronoi cells (Chen et al. 2001)",
+))

@@ -186,6 +186,8 @@ register_method(Method(
     options=OPTIONS,
     effects=frozenset({"dynamics", "fracture"}),
     kinds=frozenset({"elasticity"}),
+    label=lambda o: f"pd-{o.get('model', 'bond')}" + ("-adr" if o.get("solver") == "adr" else ""),
+    dimensions=frozenset({1, 2, 3}), analyses=frozenset({"static", "explicit"}), free_body=True,
     description="peridynamics: bond-based PMB or LPS state-based; static sparse solve, explicit dynamics, fracture",
     particles=True,
 ))

@@ -100,14 +100,25 @@ class Problem(ABC):
     #: spatial dimension of the particle models (1 for a bar: particles on the x axis of the
     #: domain; the 2D domain is then only for pictures and the spacing check)
     dimension: ClassVar[int] = 2
-    #: a static 2D problem that the Galerkin methods (FEM, RKPM) solve; False for the dynamic and
-    #: 1D problems of the particle methods
+    #: analyses the problem means something in: "static" (a solve) and/or "explicit" (a run with
+    #: effects.dynamics); the loader refuses a scene that asks for another one. Default: static,
+    #: and explicit too for elasticity (the dynamic response to the loads from rest)
+    analyses: ClassVar[frozenset[str]] = frozenset({"static", "explicit"})
+    #: a problem that the shipped scenes pair with one scene per Galerkin method (FEM and RKPM);
+    #: False for the dynamic, 1D and 3D problems of the particle methods
     galerkin: ClassVar[bool] = True
-    #: a problem that only makes sense as an explicit run (an impact): effects.dynamics is required
-    dynamic_only: ClassVar[bool] = False
+
+    # ---- hooks that some methods read, with their defaults ---------------------------------
+    #: period (Lx, Ly) of a periodic box, or None (SPH's tension block)
+    periodic_box: ClassVar[tuple[float, float] | None] = None
+    #: z extent (z0, z1) of a 3D body extruded from the 2D domain (meshverify.particles)
+    z_extent: tuple[float, float] | None = None
 
     def __init__(self, params: dict[str, Any], material: Material | None):
         self.params = dict(params)
+        for name in type(self).parameters:  # declared parameters as attributes: self.L, self.P, ...
+            if name in self.params:
+                setattr(self, name, self.params[name])
         self.material = material
         self.domain: Domain = self.build_domain()
 
@@ -122,12 +133,44 @@ class Problem(ABC):
     def n_components(self) -> int:
         return 1 if self.kind == "poisson" else 2
 
-    def __getattr__(self, item: str) -> Any:
-        # problem parameters read as attributes: self.L, self.P, ...
-        params = self.__dict__.get("params", {})
-        if item in params:
-            return params[item]
-        raise AttributeError(item)
+    @property
+    def dynamic_only(self) -> bool:
+        """True when the problem only makes sense as an explicit run (an impact)."""
+        return self.analyses == frozenset({"explicit"})
+
+    def has_supports(self) -> bool:
+        """True when some essential condition (Dirichlet part) holds the body in a static solve."""
+        return any(bc.kind == "dirichlet" for bc in self.boundary_conditions())
+
+    def has_traction(self, explicit: bool = False) -> bool:
+        """True when a Neumann part carries a non-zero traction (of the explicit run's conditions
+        when ``explicit``), sampled at a few boundary points of that part."""
+        conditions = self.dynamic_conditions() if explicit else self.boundary_conditions()
+        for bc in conditions:
+            if bc.kind != "neumann":
+                continue
+            pts, normals, _ = self.domain.boundary_quadrature(bc.part, self.domain.min_extent / 8, order=2)
+            if len(pts) and np.any(np.asarray(bc.value(pts, normals)) != 0.0):
+                return True
+        return False
+
+    @property
+    def prestress(self) -> float:
+        """Uniform initial stress sigma0 (an isotropic prestress, SPH's tension block). Default 0."""
+        return 0.0
+
+    def precracks(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+        """Segments ((x0, y0), (x1, y1)) across which no bond exists at t = 0 (PD). Default none."""
+        return []
+
+    def fracture_stop(self, history: Any) -> bool:
+        """Whether a sequential-fracture history has reached the problem's failure (PD). Default:
+        never, so the run goes to its own limit."""
+        return False
+
+    def cross_section_area(self) -> float:
+        """Cross-section area of a 1D bar (its particles carry volume dx * area). Default 1."""
+        return 1.0
 
     # ---- hooks -----------------------------------------------------------------------------
     @abstractmethod

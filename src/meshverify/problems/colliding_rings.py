@@ -29,6 +29,7 @@ class CollidingRings(Problem):
     description = "Two rubber rings colliding (Gray et al. 2001): SPH with artificial stress keeps them whole"
     kind = "elasticity"
     galerkin = False
+    analyses = frozenset({"explicit"})  # an explicit run only
     has_exact = False
     expected_rates: ClassVar[dict] = {}
     parameters: ClassVar[dict[str, Option]] = {

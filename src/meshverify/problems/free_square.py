@@ -23,6 +23,7 @@ class FreeSquare(Problem):
     name = "free_square"
     description = "Unsupported, unloaded unit square for zero-energy-mode checks (not for `run`)"
     kind = "elasticity"
+    analyses = frozenset({"static"})
     default_material: ClassVar[dict] = {"E": 1.0, "nu": 0.3, "plane": "stress"}
     has_exact = False
     free_floating = True

@@ -91,7 +91,7 @@ class KalthoffWinkler(Problem):
     has_exact = False
     #: an impact problem of the particle methods (no Galerkin scenes, no static solve)
     galerkin = False
-    dynamic_only = True
+    analyses = frozenset({"explicit"})  # an impact: explicit runs only
     expected_rates: ClassVar[dict] = {}
     parameters: ClassVar[dict[str, Option]] = {
         "L": Option("float", 0.1, "plate length along the impact (x in [0, L]), m", low=0.0),

@@ -138,6 +138,7 @@ class Manufactured(Problem):
     name = "manufactured"
     description = "Your own exact solution (sympy expressions u, or ux and uy); loads derived symbolically"
     kind = "poisson"  # default only: resolve_kind(params) / the instance attribute give the real kind
+    analyses = frozenset({"static"})
     parameters: ClassVar[dict[str, Option]] = {
         "u": Option("str", None, "exact solution of a Poisson problem, a sympy expression in x and y"),
         "ux": Option("str", None, "exact x displacement (elasticity), a sympy expression in x and y"),

@@ -69,6 +69,7 @@ class OscillatingPlate(Problem):
     description = "Clamped plate in its first bending mode (Gray et al. 2001): period vs thin-plate theory"
     kind = "elasticity"
     galerkin = False
+    analyses = frozenset({"explicit"})  # an explicit run only
     has_exact = False
     expected_rates: ClassVar[dict] = {}
     parameters: ClassVar[dict[str, Option]] = {

@@ -49,6 +49,7 @@ class _Patch(Problem):
     """Polynomial displacement field of degree <= 2 on the unit square (not registered)."""
 
     kind = "elasticity"
+    analyses = frozenset({"static"})
     default_material: ClassVar[dict] = {"E": 1.0, "nu": 0.3, "plane": "stress"}
     expected_rates: ClassVar[dict] = {}
     #: (2, 3) coefficients of (x^2, x y, y^2)

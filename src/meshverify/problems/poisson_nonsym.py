@@ -27,6 +27,7 @@ class PoissonNonsym(Problem):
     description = ("Poisson, u = exp(x) sin(2y) + x^2 y on the unit square, Dirichlet left/bottom, "
                    "Neumann right/top")
     kind = "poisson"
+    analyses = frozenset({"static"})
 
     def build_domain(self) -> QuadDomain:
         return QuadDomain.box(0.0, 1.0, 0.0, 1.0)

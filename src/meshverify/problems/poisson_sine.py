@@ -20,6 +20,7 @@ class PoissonSine(Problem):
     name = "poisson_sine"
     description = "Poisson, u = sin(pi x) sin(pi y) on the unit square, homogeneous Dirichlet"
     kind = "poisson"
+    analyses = frozenset({"static"})
 
     def build_domain(self) -> QuadDomain:
         return QuadDomain.box(0.0, 1.0, 0.0, 1.0)

@@ -34,6 +34,7 @@ class TensionBlock(Problem):
     description = "Periodic block under uniform biaxial stress, perturbed particles: SPH tensile instability"
     kind = "elasticity"
     galerkin = False
+    analyses = frozenset({"explicit"})  # an explicit run only
     has_exact = False
     expected_rates: ClassVar[dict] = {}
     parameters: ClassVar[dict[str, Option]] = {

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..norms import PATCH_TOL
 from . import figures as figs
 from .analysis import (
     PHASES,
@@ -43,10 +44,9 @@ from .analysis import (
 )
 from .document import Document, fmt, fmt_int, fmt_rate
 
-__all__ = ["render_report", "PATCH_TOL"]
+__all__ = ["render_report"]
 
 #: patch-test pass threshold drawn in the patch figure (relative error)
-PATCH_TOL = 1e-10
 _DEFAULT_NORMS = ("l2", "h1", "energy")
 
 

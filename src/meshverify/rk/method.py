@@ -21,10 +21,9 @@ import scipy.sparse as sp
 
 from ..context import RunContext
 from ..errors import SolveError
-from ..integration.dni import dni_rule
+from ..integration import get_scheme, schemes
 from ..integration.gauss import gauss_rule
 from ..integration.rule import IntegrationRule, Operators
-from ..integration.scni import scni_rule
 from ..kernels import WINDOWS
 from ..linalg import direct_solve, have_pardiso
 from ..methods import Method, register_method
@@ -32,9 +31,7 @@ from ..schema import Option
 from ..solution import Solution
 from .shape import RKShape, rk_shape_functions
 
-__all__ = ["RKSolution", "solve", "assemble", "INTEGRATIONS"]
-
-INTEGRATIONS = ("gauss", "dni", "scni", "mscni")
+__all__ = ["RKSolution", "solve", "assemble", "options", "label"]
 
 
 class RKSolution(Solution):
@@ -212,14 +209,8 @@ def shape_function_of(opts: dict, nodes) -> Callable[[np.ndarray, bool], RKShape
 
 
 def build_rule(opts: dict, problem, nodes, shape_fn) -> IntegrationRule:
-    """The integration scheme's operators for these options."""
-    integration = opts["integration"]
-    if integration == "gauss":
-        return gauss_rule(problem.domain, nodes, shape_fn, opts["order"], opts["cells"] or None, opts["offset"])
-    if integration == "dni":
-        return dni_rule(problem.domain, nodes, shape_fn)
-    stab = opts["stabilization"] if integration == "mscni" else None
-    return scni_rule(problem.domain, nodes, shape_fn, n_edge=opts["basis"] + 1, stabilization=stab)
+    """The integration scheme's operators for these options (``meshverify.integration.SCHEMES``)."""
+    return get_scheme(opts["integration"]).build(problem.domain, nodes, shape_fn, opts)
 
 
 def rule_stiffness(rule: IntegrationRule, problem) -> sp.csr_matrix:
@@ -285,31 +276,46 @@ def solve(ctx: RunContext) -> RKSolution:
     return RKSolution(nodes.points, coeffs, base_fn, problem.domain)
 
 
-OPTIONS = {
+_COMMON_OPTIONS = {
     "basis": Option("int", 1, "polynomial order of the reproducing basis", choices=(1, 2)),
     "support": Option("float", 2.0, "normalised support a/h", low=0.0),
     "support_kind": Option("str", "uniform", "a = support * h (uniform) or * sqrt(V_I) (nodal)",
                            choices=("uniform", "nodal")),
     "window": Option("str", "cubic_bspline", "window function", choices=tuple(WINDOWS)),
-    "integration": Option("str", "scni", "integration of the weak form", choices=INTEGRATIONS),
-    "order": Option("int", 4, "Gauss points per direction per cell (gauss)", low=0),
-    "cells": Option("int", 0, "background cells per direction (gauss; 0: cell size = spacing)", low=0,
-                    low_inclusive=True),
-    "offset": Option("float", 0.0, "shift of the background cells in cell sizes (gauss)", low=0.0,
-                     low_inclusive=True, high=1.0),
-    "stabilization": Option("float", 1.0, "sub-cell stabilisation alpha of modified SCNI (mscni)", low=0.0),
     "bc": Option("str", "nitsche", "essential boundary conditions", choices=("nitsche", "penalty")),
     "beta": Option("float", 100.0, "Nitsche/penalty parameter beta0 (beta = beta0 E / h)", low=0.0),
     "solver": Option("str", "auto", "linear solver (auto: PARDISO if installed, else SuperLU, up to 1e6 dofs; "
                      "then AMG-CG)", choices=("auto", "direct", "pardiso", "amg")),
 }
 
+
+def options() -> dict[str, Option]:
+    """RKPM's [method] schema: the common keys, ``integration`` with the registered schemes as
+    choices, and each scheme's own keys (read from the registry at call time)."""
+    known = schemes()
+    out = dict(_COMMON_OPTIONS)
+    out["integration"] = Option("str", "scni", "integration of the weak form: " + "; ".join(
+        f"{k}: {v.description}" for k, v in known.items()), choices=tuple(known))
+    for scheme in known.values():
+        out.update(scheme.options)
+    return out
+
+
+def label(opts: dict) -> str:
+    """rkpm-scni, rkpm-gauss-o4, rkpm-gauss-o4-shift, rkpm-scni-q (quadratic basis)."""
+    integration = opts.get("integration", "scni")
+    scheme = schemes().get(integration)
+    suffix = scheme.label(opts) if scheme is not None and scheme.label is not None else integration
+    return f"rkpm-{suffix}" + ("-q" if opts.get("basis", 1) == 2 else "")
+
+
 register_method(Method(
     name="rkpm",
     solve=solve,
-    options=OPTIONS,
+    options=options,
     effects=frozenset({"gravity"}),
-    description="reproducing kernel particle method (Gauss, DNI or SCNI integration, Nitsche BCs)",
+    description="reproducing kernel particle method (integration schemes of meshverify.integration, Nitsche BCs)",
     free_operators=free_operators,
     order=lambda o: int(o["basis"]),
+    label=label,
 ))

@@ -164,6 +164,8 @@ register_method(Method(
     name="sph", solve=solve, options=OPTIONS,
     effects=frozenset({"dynamics", "artificial_viscosity", "artificial_stress"}),
     kinds=frozenset({"elasticity"}), particles=True,
+    label=lambda o: "sph-ul" if o.get("formulation") == "updated_lagrangian" else "sph-tl",
+    dimensions=frozenset({1, 2}), analyses=frozenset({"explicit"}), free_body=True, traction=False,
     description="SPH for elastic solids: total-Lagrangian (corrected gradients) or updated-Lagrangian "
                 "(Gray et al. 2001), explicit velocity Verlet",
 ))
