@@ -42,12 +42,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["elastic_energy_density", "j2_update", "von_mises"]
+__all__ = ["J2_BLOCK", "elastic_energy", "elastic_energy_density", "j2_point", "j2_update", "von_mises"]
 
-_BLOCK = 64  # points per parallel work item
+J2_BLOCK = 64  # points per parallel work item
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _inv3(A, out):
     """out = A^-1 for a 3x3 array (cofactors); returns det(A)."""
     c00 = A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1]
@@ -67,11 +67,24 @@ def _inv3(A, out):
     return det
 
 
-@njit(cache=True)
-def _point(
-    p, F_old, F_new, sigma, eps_p, lam, mu, yield_stress, H, P_out, dissipation_out, Fm, Fmi, dL, A, Ai, Q, T, S, Fi
-):
-    """The update of one point p (see j2_update); 3x3 scratch arrays passed in."""
+@njit(cache=True, error_model="numpy")
+def j2_point(p, F_old, F_new, sigma, eps_p, lam, mu, yield_stress, H, P_out, dissipation_out, scratch):
+    """The update of point p alone (the body of ``j2_update``), for use inside other compiled loops.
+
+    lam, mu: Lame constants; scratch: (9, 3, 3) float64 work array (one per thread or block).
+    Same arrays, formulas and conventions as ``j2_update``.
+    """
+    Fm, Fmi, dL, A, Ai, Q, T, S, Fi = (
+        scratch[0],
+        scratch[1],
+        scratch[2],
+        scratch[3],
+        scratch[4],
+        scratch[5],
+        scratch[6],
+        scratch[7],
+        scratch[8],
+    )
     for i in range(3):
         for j in range(3):
             Fm[i, j] = 0.5 * (F_old[p, i, j] + F_new[p, i, j])
@@ -147,7 +160,7 @@ def _point(
     dissipation_out[p] = J * diss
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def j2_update(F_old, F_new, sigma, eps_p, E, nu, yield_stress, hardening, P_out, dissipation_out):
     """Hughes-Winget objective update of Cauchy stress with J2 radial return (linear isotropic
     hardening sigma_y = yield_stress + hardening * eps_p), then P = J sigma F^-T.
@@ -165,41 +178,37 @@ def j2_update(F_old, F_new, sigma, eps_p, E, nu, yield_stress, hardening, P_out,
     lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
     mu = E / (2.0 * (1.0 + nu))
     H = hardening
-    nblk = (q + _BLOCK - 1) // _BLOCK
+    nblk = (q + J2_BLOCK - 1) // J2_BLOCK
+    if nblk == 1:  # a few points: no parallel region (its launch costs more than the work)
+        scratch = np.empty((9, 3, 3))
+        for p in range(q):
+            j2_point(p, F_old, F_new, sigma, eps_p, lam, mu, yield_stress, H, P_out, dissipation_out, scratch)
+        return
     for b in prange(nblk):
-        # scratch per block of points, not per point (no allocation in the inner loop)
-        Fm = np.empty((3, 3))
-        Fmi = np.empty((3, 3))
-        dL = np.empty((3, 3))
-        A = np.empty((3, 3))
-        Ai = np.empty((3, 3))
-        Q = np.empty((3, 3))
-        T = np.empty((3, 3))
-        S = np.empty((3, 3))
-        Fi = np.empty((3, 3))
-        for p in range(b * _BLOCK, min(q, (b + 1) * _BLOCK)):
-            _point(
-                p,
-                F_old,
-                F_new,
-                sigma,
-                eps_p,
-                lam,
-                mu,
-                yield_stress,
-                H,
-                P_out,
-                dissipation_out,
-                Fm,
-                Fmi,
-                dL,
-                A,
-                Ai,
-                Q,
-                T,
-                S,
-                Fi,
-            )
+        scratch = np.empty((9, 3, 3))  # per block of points, not per point
+        for p in range(b * J2_BLOCK, min(q, (b + 1) * J2_BLOCK)):
+            j2_point(p, F_old, F_new, sigma, eps_p, lam, mu, yield_stress, H, P_out, dissipation_out, scratch)
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def elastic_energy(sigma, F, weights, E, nu):
+    """Total stored elastic energy sum_q w_q J_q ((1 + nu) sigma_q : sigma_q - nu tr(sigma_q)^2) / (2 E),
+    the compiled sum of ``elastic_energy_density`` times reference weights w (q,) (volumes); a float.
+    sigma, F: (q, 3, 3)."""
+    total = 0.0
+    for p in prange(F.shape[0]):
+        J = (
+            F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
+            - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])
+            + F[p, 0, 2] * (F[p, 1, 0] * F[p, 2, 1] - F[p, 1, 1] * F[p, 2, 0])
+        )
+        ss = 0.0
+        for i in range(3):
+            for j in range(3):
+                ss += sigma[p, i, j] * sigma[p, i, j]
+        tr = sigma[p, 0, 0] + sigma[p, 1, 1] + sigma[p, 2, 2]
+        total += weights[p] * J * ((1.0 + nu) * ss - nu * tr * tr) / (2.0 * E)
+    return total
 
 
 def elastic_energy_density(sigma: np.ndarray, F: np.ndarray, E: float, nu: float) -> np.ndarray:
