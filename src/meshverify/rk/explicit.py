@@ -53,19 +53,21 @@ positive by construction and gives the exact total mass for every integration.
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, fields
 
 import numpy as np
 import scipy.sparse as sp
 
-from ..geometry import Domain, gauss_legendre_01
+from ..geometry import Domain, QuadDomain, gauss_legendre_01
 from ..integration.gauss import gauss_rule
 from ..integration.scni import cell_edges
 from ..nodes import NodeSet, voronoi_cells
 
 __all__ = ["RKOperators", "rk_operators", "rk_point_operators", "elastic_D", "voigt_operators",
-           "linear_stiffness", "row_sum_mass", "spurious_mode_indicator", "solve_explicit", "INTEGRATIONS",
+           "linear_stiffness", "row_sum_mass", "spurious_mode_indicator", "solve_explicit", "bar_nodes",
+           "bar_impact_rk", "block_average", "to_point_operators", "INTEGRATIONS",
            "DEFAULTS"]
 
 INTEGRATIONS = ("gauss", "dni", "scni", "mscni")
@@ -411,6 +413,109 @@ def spurious_mode_indicator(u: np.ndarray, S: sp.csr_matrix) -> float:
     r = u - S @ u
     den = float(np.sqrt(np.sum(u * u)))
     return float(np.sqrt(np.sum(r * r)) / den) if den > 0 else 0.0
+
+
+def bar_nodes(R0: float, L0: float, n_r: int, n_z: int | None = None) -> NodeSet:
+    """The (n_r + 1) x (n_z + 1) grid of the bar [0, R0] x [0, L0] (the FEM reference's mesh nodes;
+    n_z defaults to n_r round(L0 / R0)), spacing R0 / n_r, boundary parts tagged."""
+    from ..nodes import tag_boundary
+
+    n_z = int(n_z) if n_z is not None else int(n_r) * max(1, round(L0 / R0))
+    domain = QuadDomain.box(0.0, R0, 0.0, L0)
+    R, Z = np.meshgrid(np.linspace(0.0, R0, n_r + 1), np.linspace(0.0, L0, n_z + 1), indexing="ij")
+    points = np.column_stack([R.ravel(), Z.ravel()])
+    h = R0 / n_r
+    return NodeSet(points, "grid", h, domain, tag_boundary(points, domain, 1e-9 * h))
+
+
+def block_average(ops, values: np.ndarray, r_max: float, z_max: float) -> float:
+    """Volume average of point values over the points with reference R <= r_max and Z <= z_max
+    (at least the nearest point): sum w v / sum w."""
+    P = ops.points
+    sel = (P[:, 0] <= r_max * (1 + 1e-9)) & (P[:, 1] <= z_max * (1 + 1e-9))
+    if not sel.any():
+        sel = np.zeros(len(P), bool)
+        sel[np.argmin(P[:, 0] ** 2 + P[:, 1] ** 2)] = True
+    w = ops.weights[sel]
+    return float(w @ np.asarray(values)[sel] / w.sum())
+
+
+def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_r: int = 5,
+                  n_z: int | None = None, E: float = 117e9, nu: float = 0.35, rho: float = 8930.0,
+                  plasticity: dict | None = None, contact: dict | None = None, t_end: float = 80e-6,
+                  cfl: float = 0.9, dt: float | None = None, axisymmetric: bool = True, confined: bool = False,
+                  opts: dict | None = None, n_samples: int = 400, frames: int = 0) -> dict:
+    """Explicit RKPM run of a bar (R, Z) in [0, R0] x [0, L0] moving at -v0 e_z onto the wall of
+    ``contact`` (None: no wall), on the FEM reference's node grid (``bar_nodes``), with the
+    integration of ``opts`` (DEFAULTS otherwise); the same arguments and the same returned dict as
+    ``fem_reference.explicit.bar_impact``, plus ``nodes``, ``ops`` (RKOperators), ``x`` (n, 2) the
+    deformed positions of the nodes X_I + u_h(X_I) (RK is not interpolating: u_h(X_I) = sum_J
+    phi_J(X_I) d_J, not d_I), ``L_f``, ``R_f``, ``indicator`` (``spurious_mode_indicator``) and
+    ``node_steps_per_s``.
+
+    Essential and contact conditions act on the nodal coefficients, as in meshfree explicit codes:
+    d_r = 0 for the nodes on the axis (and on R = R0 when ``confined``), and the wall's kinematic
+    constraint on the nodal points X_I + d_I.
+    """
+    from ..dynamics import Constraint, integrate
+    from ..solid.explicit import TotalLagrangianSolid
+    from ..solid.wall import RigidWall
+
+    t0 = time.perf_counter()
+    nodes = bar_nodes(R0, L0, n_r, n_z)
+    opts = _full_options(opts)
+    ops = rk_operators(nodes.domain, nodes, opts, axisymmetric, E=E, nu=nu, rho=rho)
+    pops = to_point_operators(ops)
+    X = nodes.points
+    wall = RigidWall.from_params(contact) if contact is not None else None
+    model = TotalLagrangianSolid(pops, E, nu, rho, plasticity=plasticity, wall=wall, reference=X)
+    n = len(X)
+    S = _shape_fn(opts, nodes)(X, False).matrix()  # phi_J(X_I): nodal values of the interpolant
+    u0 = np.zeros((n, 2))
+    vel0 = np.zeros((n, 2))
+    vel0[:, 1] = -v0
+    mask = np.zeros((n, 2), bool)
+    mask[:, 0] = X[:, 0] <= 1e-9 * R0
+    if confined:
+        mask[:, 0] |= X[:, 0] >= R0 * (1 - 1e-9)
+    top = int(np.argmax(X[:, 1] - 1e-3 * X[:, 0]))
+    centre = int(np.argmin(X[:, 0] ** 2 + X[:, 1] ** 2))
+    z_wall = wall.point[1] if wall is not None else 0.0
+    probes = {
+        "elastic": lambda u, v, t: model.elastic_energy(),
+        "plastic": lambda u, v, t: model.plastic_dissipation,
+        "length": lambda u, v, t: float(np.max(X[:, 1] + S @ u[:, 1]) - z_wall),
+        "radius": lambda u, v, t: float(np.max(X[:, 0] + S @ u[:, 0])),
+        "top_vz": lambda u, v, t: (S[top] @ v[:, 1]).item(),
+        "face_gap": lambda u, v, t: (X[centre, 1] + S[centre] @ u[:, 1] - z_wall).item(),
+        "impulse": lambda u, v, t: wall.impulse if wall is not None else 0.0,
+    }
+    setup = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    if dt is None:
+        traj = integrate(model, u0, vel0, math.inf, t_end, constraints=(Constraint(mask),), probes=probes,
+                         n_samples=n_samples, frames=frames, adapt=cfl)
+    else:
+        traj = integrate(model, u0, vel0, float(dt), t_end, constraints=(Constraint(mask),), probes=probes,
+                         n_samples=n_samples, frames=frames)
+    t_int = time.perf_counter() - t1
+    h = traj.history
+    x = X + S @ traj.u
+    return {
+        "nodes": nodes, "X": X, "x": x, "u": traj.u, "v": traj.v, "ops": ops, "point_ops": pops, "model": model,
+        "wall": wall, "trajectory": traj, "eps_p": model.eps_p.copy(), "eps_p_nodal": model.nodal_average(model.eps_p),
+        "sigma": model.sigma.copy(), "points": ops.points, "weights": ops.weights, "n_r": int(n_r),
+        "n_z": len(np.unique(X[:, 1])) - 1, "timings": {"setup": setup, "integrate": t_int, **model.timings},
+        "energy0": float(0.5 * np.sum(model.mass) * v0 * v0),
+        "energies": {"kinetic": float(h["kinetic"][-1]), "elastic": float(h["elastic"][-1]),
+                     "plastic": float(h["plastic"][-1]), "work": float(h["strain"][-1]),
+                     "contact_loss": -float(h["constraint_work"][-1]) if "constraint_work" in h else 0.0},
+        "L_f": float(np.max(x[:, 1]) - z_wall), "R_f": float(np.max(x[:, 0])),
+        "eps_p_block": block_average(ops, model.eps_p, 0.2 * R0, 0.02 * L0),
+        "eps_p_max": float(np.max(model.eps_p)),
+        "indicator": spurious_mode_indicator(traj.u, S),
+        "node_steps_per_s": n * traj.steps / t_int if t_int > 0 else math.inf,
+    }
 
 
 def solve_explicit(ctx):
