@@ -184,3 +184,34 @@ def test_spurious_low_energy_modes(axisymmetric):
     assert r["mscni"][0] > 0.1 and r["gauss"][0] > 0.5
     assert np.sum(r["dni"] < 0.1) >= 10 and np.sum(r["mscni"] < 0.1) == 0
     assert r["dni"][-1] > 2.0 and r["scni"][-1] < 1.0 + 1e-5 and r["mscni"][-1] < 1.0 + 1e-5
+
+
+# ---- (c) elastic explicit runs through the shared engine --------------------------------------------
+WALL = {"point": [0.0, 0.0], "normal": [0.0, 1.0], "lift_off": True}
+
+
+@pytest.mark.parametrize("integration", INTEGRATIONS)
+def test_confined_elastic_impact(integration):
+    """Copper bar (L0 = 32.4 mm, R0 = 3.2 mm), laterally confined (u_r = 0 on R = R0: 1D strain),
+    plasticity off, at 10 m/s onto the frictionless wall, 5 x 50 axisymmetric, to 25 us.
+    Theory: contact lasts 2 L0 / c_d = 14.131 us and the mean wall stress is rho c_d v = 409.5 MPa
+    (c_d = sqrt((lambda + 2 mu) / rho)). Measured: contact 14.32-14.36 us (+1.4 to 1.6 %; 10 x 100 SCNI
+    14.249, +0.8 %), mean stress 395.7-397.2 MPa (-3.0 to -3.4 %; 10 x 100 SCNI 401.5, -2.0 %),
+    energy-balance drift 1.1e-3 to 2.0e-3 of the initial kinetic energy, rebound kinetic energy
+    95.4-95.9 % (the rest rings on as elastic waves). Tolerances: 2.5 %, 5 %, 5e-3, > 90 %."""
+    from meshverify.rk.explicit import bar_impact_rk
+
+    r = bar_impact_rk(v0=10.0, n_r=5, contact=WALL, t_end=25e-6, confined=True,
+                      opts={"integration": integration})
+    E_, nu, rho = 117e9, 0.35, 8930.0
+    lam, mu = E_ * nu / ((1 + nu) * (1 - 2 * nu)), E_ / (2 * (1 + nu))
+    c_d = np.sqrt((lam + 2 * mu) / rho)
+    wall = r["wall"]
+    duration = wall.t_last - wall.t_first
+    stress = wall.impulse / duration / (np.pi * 3.2e-3**2)
+    assert abs(duration / (2 * 32.4e-3 / c_d) - 1) < 0.025
+    assert abs(stress / (rho * c_d * 10.0) - 1) < 0.05
+    traj = r["trajectory"]
+    assert traj.energy_drift < 5e-3
+    assert r["energies"]["kinetic"] > 0.9 * r["energy0"]
+    assert np.all(traj.history["top_vz"][-5:] > 0)  # the bar flies back

@@ -428,16 +428,35 @@ def bar_nodes(R0: float, L0: float, n_r: int, n_z: int | None = None) -> NodeSet
     return NodeSet(points, "grid", h, domain, tag_boundary(points, domain, 1e-9 * h))
 
 
-def block_average(ops, values: np.ndarray, r_max: float, z_max: float) -> float:
-    """Volume average of point values over the points with reference R <= r_max and Z <= z_max
-    (at least the nearest point): sum w v / sum w."""
+def block_average(ops: RKOperators, nodes: NodeSet, values: np.ndarray, r_max: float, z_max: float) -> float:
+    """Volume average of point values (q,) over the material initially in the block
+    [0, r_max] x [0, z_max] (reference configuration).
+
+    Nodal integrations (DNI, SCNI, MSCNI): the value of point L is the value over its Voronoi cell,
+    so it enters with the volume of cell ∩ block (2 pi r_c A in axisymmetry, r_c the centroid
+    radius of the intersection), sum_L V_L v_L / sum_L V_L. Gauss: the points inside the block with
+    their weights (at least the point nearest the corner)."""
+    values = np.asarray(values, float)
+    if ops.integration != "gauss":
+        import shapely
+
+        polys, _ = voronoi_cells(nodes.points, nodes.domain)
+        x0, y0 = nodes.domain.bbox[:2]
+        part = shapely.intersection(polys, shapely.box(x0, y0, r_max, z_max))
+        area = shapely.area(part)
+        vol = area.copy()
+        if ops.axisymmetric:
+            hit = area > 0
+            vol[hit] *= 2.0 * np.pi * shapely.get_x(shapely.centroid(part[hit]))
+        if vol.sum() > 0:
+            return float(vol @ values / vol.sum())
     P = ops.points
     sel = (P[:, 0] <= r_max * (1 + 1e-9)) & (P[:, 1] <= z_max * (1 + 1e-9))
     if not sel.any():
         sel = np.zeros(len(P), bool)
         sel[np.argmin(P[:, 0] ** 2 + P[:, 1] ** 2)] = True
     w = ops.weights[sel]
-    return float(w @ np.asarray(values)[sel] / w.sum())
+    return float(w @ values[sel] / w.sum())
 
 
 def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_r: int = 5,
@@ -511,7 +530,7 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
                      "plastic": float(h["plastic"][-1]), "work": float(h["strain"][-1]),
                      "contact_loss": -float(h["constraint_work"][-1]) if "constraint_work" in h else 0.0},
         "L_f": float(np.max(x[:, 1]) - z_wall), "R_f": float(np.max(x[:, 0])),
-        "eps_p_block": block_average(ops, model.eps_p, 0.2 * R0, 0.02 * L0),
+        "eps_p_block": block_average(ops, nodes, model.eps_p, 0.2 * R0, 0.02 * L0),
         "eps_p_max": float(np.max(model.eps_p)),
         "indicator": spurious_mode_indicator(traj.u, S),
         "node_steps_per_s": n * traj.steps / t_int if t_int > 0 else math.inf,
