@@ -121,6 +121,7 @@ def integrate(
     check_every: int = 10,
     progress: bool | None = None,
     stop: Callable[[np.ndarray, np.ndarray, float], str | None] | None = None,
+    adapt: float | None = None,
 ) -> Trajectory:
     """Advance ``model`` from (u, v) at t = 0 to ``t_end`` with step ``dt``.
 
@@ -128,7 +129,30 @@ def integrate(
     displacement, the rms deviation, ...). frames: number of snapshots (u, v) kept at equal
     intervals (plus t = 0). stop: called at every check; a string ends the run early and is
     recorded as ``Trajectory.stopped``. Raises SolveError from the stability monitor.
+
+    adapt: variable step for a model whose stable step follows its deformation (a flattening
+    impact face): step k is dt_k = min(adapt * model.critical_dt(), dt, t_end - t_k), with
+    critical_dt() of the state of the last ``forces`` call; kick-drift-kick with the step of each
+    full step (v_n+1/2 = v_n + dt_k/2 a_n, u_n+1 = u_n + dt_k v_n+1/2, v_n+1 = v_n+1/2 + dt_k/2 a_n+1),
+    samples and frames at equal times. The history then has a "dt" column; ``Trajectory.dt`` is
+    the smallest step taken and ``dt_critical`` the smallest stable step seen.
+
+    Post-drift constraint: a model with a callable ``post_drift(u, v, t)`` (a rigid wall) has it
+    called after each drift; it may move u and change v (n, d) in place. Its energy goes into the
+    balance as the constraint work W_c (history column "constraint_work", the negative of the
+    contact loss), per step
+
+        W_c += dK_c + dt/2 (f_int,n+1 - f_ext,n) . dv_c - 1/2 (f_int,n + f_int,n+1) . du_c,
+
+    dK_c = 1/2 m (|v'|^2 - |v|^2) over the constraint's velocity change dv_c and du_c its position
+    change: with U the trapezoidal internal work, this makes H = K + U - W_ext - W_bc - W_c exactly
+    as constant as without the constraint (a node resting on the wall under a steady force gives
+    W_c = 0; a node stopped from speed v gives -1/2 m v^2).
     """
+    if adapt is not None:
+        return _integrate_adaptive(model, u, v, dt, t_end, adapt, constraints=constraints, probes=probes,
+                                   n_samples=n_samples, frames=frames, blowup=blowup, growth=growth,
+                                   check_every=check_every, progress=progress, stop=stop)
     u = np.array(u, float)
     v = np.array(v, float)
     m = np.asarray(model.mass, float)[:, None]
@@ -151,12 +175,13 @@ def integrate(
     kept: list[tuple[float, np.ndarray, np.ndarray]] = []
     constrain(v, 0.0)
     f = model.forces(u, v, 0.0, dt)
-    w_ext = w_bc = 0.0
+    w_ext = w_bc = w_c = 0.0
+    hook = _post_drift(model)
 
     def sample(t: float) -> None:
         kin = 0.5 * float(np.sum(m * free * v * v))
-        rows.append([t, kin, f.strain_energy, w_ext, w_bc, kin + f.strain_energy - w_ext - w_bc,
-                     *(float(p(u, v, t)) for p in probes.values())])
+        rows.append([t, kin, f.strain_energy, w_ext, w_bc, kin + f.strain_energy - w_ext - w_bc - w_c,
+                     *(float(p(u, v, t)) for p in probes.values()), *((w_c,) if hook is not None else ())])
 
     sample(0.0)
     if frames:
@@ -173,6 +198,9 @@ def integrate(
         v += 0.5 * dt * a
         constrain(v, t_half)
         u += dt * v
+        if hook is not None:  # a post-drift constraint (a rigid wall): its energy in w_c
+            u_pre, v_pre, f_pre = u.copy(), v.copy(), f
+            hook(u, v, t)
         # work over the step as 1/2 (f_n + f_n+1) . du, du = dt v_n+1/2 (Belytschko, Liu & Moran 2000,
         # eq. 6.2.14): exact for constant loads and for velocities prescribed piecewise in time
         p_ext, p_bc = _powers(f, v, fixed)  # f_n . v_n+1/2
@@ -180,14 +208,16 @@ def integrate(
         q_ext, q_bc = _powers(f, v, fixed)  # f_n+1 . v_n+1/2, before the second kick
         w_ext += 0.5 * dt * (p_ext + q_ext)
         w_bc += 0.5 * dt * (p_bc + q_bc)
+        if hook is not None:
+            w_c += _constraint_work(m * free, u - u_pre, v - v_pre, v_pre, f_pre, f, dt)
         a = (f.internal + (f.external if f.external is not None else 0.0)) / m
         v += 0.5 * dt * a
         constrain(v, t)
         if step % check_every == 0 or step == n_steps:
             kin = 0.5 * float(np.sum(m * free * v * v))
             energy = kin + f.strain_energy
-            balance = energy - w_ext - w_bc
-            scale = max(scale, energy, abs(w_ext), abs(w_bc))
+            balance = energy - w_ext - w_bc - w_c
+            scale = max(scale, energy, abs(w_ext), abs(w_bc), abs(w_c))
             size = kin + abs(f.strain_energy)
             # a numerical blow-up: the balance is broken and the energy jumps by orders of magnitude
             # within one check (at 1.01 dt_crit Verlet's worst mode grows 277x in 10 steps), which
@@ -209,9 +239,137 @@ def integrate(
     bar.close()
     cols = np.array(rows)
     history = {name: cols[:, k] for k, name in
-               enumerate(["t", "kinetic", "strain", "external_work", "boundary_work", "balance", *probes])}
+               enumerate(["t", "kinetic", "strain", "external_work", "boundary_work", "balance", *probes,
+                          *(("constraint_work",) if hook is not None else ())])}
     return Trajectory(u=u, v=v, t=t, dt=dt, dt_critical=dt_crit, steps=step, history=history, frames=kept,
                       stopped=stopped)
+
+
+def _post_drift(model) -> Callable[[np.ndarray, np.ndarray, float], object] | None:
+    hook = getattr(model, "post_drift", None)
+    return hook if callable(hook) else None
+
+
+def _constraint_work(mf: np.ndarray, du: np.ndarray, dv: np.ndarray, v_pre: np.ndarray, f_n: Forces,
+                     f_1: Forces, dt: float) -> float:
+    """Energy a post-drift constraint put in over one step (see ``integrate``); mf (n, d) free masses."""
+    if not (du.any() or dv.any()):
+        return 0.0
+    v_post = v_pre + dv
+    dk = 0.5 * float(np.sum(mf * (v_post * v_post - v_pre * v_pre)))
+    g = f_1.internal - (f_n.external if f_n.external is not None else 0.0)
+    return dk + 0.5 * dt * float(np.sum(g * dv)) - 0.5 * float(np.sum((f_n.internal + f_1.internal) * du))
+
+
+def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_max: float, t_end: float,
+                        adapt: float, *, constraints: tuple[Constraint, ...], probes, n_samples: int, frames: int,
+                        blowup: float, growth: float, check_every: int, progress: bool | None,
+                        stop) -> Trajectory:
+    """``integrate`` with the variable step dt_k = min(adapt * critical_dt(), dt_max, t_end - t)."""
+    if not 0.0 < adapt <= 1.0:
+        raise SolveError(f"adapt = {adapt!r}: the variable step's safety factor must be in (0, 1]")
+    u = np.array(u, float)
+    v = np.array(v, float)
+    m = np.asarray(model.mass, float)[:, None]
+    probes = dict(probes or {})
+    fixed = [(c.mask, c.velocity) for c in constraints]
+    free = np.ones(u.shape)
+    for mask, _ in fixed:
+        free[mask] = 0.0
+
+    def constrain(vel: np.ndarray, t: float) -> None:
+        for mask, velocity in fixed:
+            vel[mask] = velocity(t)
+
+    hook = _post_drift(model)
+    rows: list[list[float]] = []
+    kept: list[tuple[float, np.ndarray, np.ndarray]] = []
+    constrain(v, 0.0)
+    f = model.forces(u, v, 0.0, float(dt_max) if np.isfinite(dt_max) else 0.0)
+    w_ext = w_bc = w_c = 0.0
+    dt_crit = float(model.critical_dt())
+    dt_min, crit_min = math.inf, dt_crit
+    dt = 0.0
+
+    def sample(t: float) -> None:
+        kin = 0.5 * float(np.sum(m * free * v * v))
+        rows.append([t, kin, f.strain_energy, w_ext, w_bc, kin + f.strain_energy - w_ext - w_bc - w_c,
+                     *(float(p(u, v, t)) for p in probes.values()), dt,
+                     *((w_c,) if hook is not None else ())])
+
+    sample(0.0)
+    if frames:
+        kept.append((0.0, u.copy(), v.copy()))
+    scale = max(rows[0][1] + rows[0][2], abs(rows[0][5]), 1e-300)
+    size_prev = rows[0][1] + abs(rows[0][2])
+    bar = _progress(0, progress)
+    stopped = ""
+    step = 0
+    t = 0.0
+    next_sample = t_end / max(1, n_samples)
+    next_frame = t_end / frames if frames else math.inf
+    n_frames = 0
+    a = (f.internal + (f.external if f.external is not None else 0.0)) / m
+    while t < t_end * (1.0 - 1e-12):
+        if not (np.isfinite(dt_crit) and dt_crit > 0):
+            bar.close()
+            raise SolveError(f"explicit run stopped at step {step} (t = {t:.4g}): the stable time step became "
+                             f"{dt_crit!r} (a point turned inside out or lost its stiffness)")
+        step += 1
+        dt = min(adapt * dt_crit, float(dt_max), t_end - t)
+        dt_min = min(dt_min, dt)
+        t_half, t = t + 0.5 * dt, t + dt
+        v += 0.5 * dt * a
+        constrain(v, t_half)
+        u += dt * v
+        if hook is not None:
+            u_pre, v_pre, f_pre = u.copy(), v.copy(), f
+            hook(u, v, t)
+        p_ext, p_bc = _powers(f, v, fixed)
+        f = model.forces(u, v, t, dt)
+        q_ext, q_bc = _powers(f, v, fixed)
+        w_ext += 0.5 * dt * (p_ext + q_ext)
+        w_bc += 0.5 * dt * (p_bc + q_bc)
+        if hook is not None:
+            w_c += _constraint_work(m * free, u - u_pre, v - v_pre, v_pre, f_pre, f, dt)
+        a = (f.internal + (f.external if f.external is not None else 0.0)) / m
+        v += 0.5 * dt * a
+        constrain(v, t)
+        dt_crit = float(model.critical_dt())
+        crit_min = min(crit_min, dt_crit)
+        last = t >= t_end * (1.0 - 1e-12)
+        if step % check_every == 0 or last:
+            kin = 0.5 * float(np.sum(m * free * v * v))
+            energy = kin + f.strain_energy
+            balance = energy - w_ext - w_bc - w_c
+            scale = max(scale, energy, abs(w_ext), abs(w_bc), abs(w_c))
+            size = kin + abs(f.strain_energy)
+            runaway = balance - rows[0][5] > blowup * scale and size > growth * size_prev > 0.0
+            if not (np.isfinite(balance) and np.isfinite(u).all()) or runaway:
+                bar.close()
+                raise SolveError(_diagnosis(step, t, rows[0][5], balance, scale, dt, dt_crit))
+            size_prev = size
+            if stop is not None:
+                stopped = stop(u, v, t) or ""
+        if t >= next_sample * (1.0 - 1e-12) or last or stopped:
+            sample(t)
+            while next_sample <= t * (1.0 + 1e-12):
+                next_sample += t_end / max(1, n_samples)
+        if frames and n_frames < frames and (t >= next_frame * (1.0 - 1e-12) or last):
+            kept.append((t, u.copy(), v.copy()))
+            n_frames += 1
+            next_frame += t_end / frames
+        bar.update(1)
+        if stopped:
+            break
+    bar.close()
+    cols = np.array(rows)
+    names = ["t", "kinetic", "strain", "external_work", "boundary_work", "balance", *probes, "dt",
+             *(("constraint_work",) if hook is not None else ())]
+    history = {name: cols[:, k] for k, name in enumerate(names)}
+    history["dt"][0] = history["dt"][1] if len(cols) > 1 else 0.0
+    return Trajectory(u=u, v=v, t=t, dt=dt_min if step else 0.0, dt_critical=crit_min, steps=step,
+                      history=history, frames=kept, stopped=stopped)
 
 
 def _powers(f: Forces, v: np.ndarray, fixed) -> tuple[float, float]:
