@@ -55,9 +55,10 @@ def solve(ctx: RunContext) -> FemSolution:
 
 
 def _solve_dynamics(ctx: RunContext):
-    """The oscillating plate's free vibration (P1/P2, average-acceleration Newmark, dt = T_1 / 200
-    unless effects.dynamics.dt is given) from the problem's initial velocity, on a structured mesh
-    with H / spacing elements through the thickness; the first modal period goes into the notes."""
+    """The Taylor bar goes to ``_solve_impact`` (explicit Q4). Otherwise the oscillating plate's
+    free vibration (P1/P2, average-acceleration Newmark, dt = T_1 / 200 unless effects.dynamics.dt
+    is given) from the problem's initial velocity, on a structured mesh with H / spacing elements
+    through the thickness; the first modal period goes into the notes."""
     import numpy as np
 
     from meshverify.errors import SceneError
@@ -66,6 +67,12 @@ def _solve_dynamics(ctx: RunContext):
     from .dynamics import cantilever_modes, cantilever_transient
 
     problem, opts = ctx.problem, ctx.options
+    if problem.name == "taylor_bar":
+        return _solve_impact(ctx)
+    for name in ("plasticity", "contact"):
+        if name in ctx.scene.effects:
+            raise SceneError(f"effects.{name}", dict(ctx.scene.effects[name]), "problem 'taylor_bar'",
+                             f"is supported by method 'fem' only on problem 'taylor_bar', not {problem.name!r}")
     if problem.name != "oscillating_plate":
         raise SceneError("effects.dynamics", dict(ctx.scene.effects["dynamics"]), "problem 'oscillating_plate'",
                          f"is not available for method 'fem' on problem {problem.name!r}")
@@ -93,6 +100,67 @@ def _solve_dynamics(ctx: RunContext):
     return ParticleSolution("fem", x, u, fields, history, [], info)
 
 
+def _solve_impact(ctx: RunContext):
+    """The Taylor bar with explicit mean-dilatation Q4 (``fem_reference.explicit.bar_impact``):
+    n_r = round(R0 / nodes.spacing) elements across the radius, n_r round(L0 / R0) along the bar;
+    variable step effects.dynamics.cfl x the engine's stable step unless effects.dynamics.dt fixes it;
+    J2 plasticity and the rigid wall only when declared. The time of each declared effect (the
+    plasticity update, the wall) is recorded apart from the rest of the dynamics."""
+    import numpy as np
+
+    from meshverify.errors import SceneError
+    from meshverify.problems.taylor_bar import block_average
+    from meshverify.solid.j2 import von_mises
+    from meshverify.solution import ParticleSolution
+
+    from .explicit import bar_impact
+
+    problem, opts, effects = ctx.problem, ctx.options, ctx.declared_effects
+    if opts.get("element") != "Q1":
+        raise SceneError("method.element", opts.get("element"), "'Q1'",
+                         "is not available for fem on problem 'taylor_bar' (explicit mean-dilatation Q4)")
+    p, m = problem.params, problem.material
+    R0, L0 = float(p["R0"]), float(p["L0"])
+    n_r = max(1, round(R0 / ctx.scene.nodes.spacing))
+    dyn = effects["dynamics"]
+    t_end = dyn.get("t_end") or problem.t_end()
+    with ctx.phase("solve"), ctx.effect("dynamics"):
+        res = bar_impact(R0=R0, L0=L0, v0=float(p["v0"]), n_r=n_r, E=m.E, nu=m.nu, rho=m.rho,
+                         plasticity=effects.get("plasticity"), contact=effects.get("contact"), t_end=t_end,
+                         cfl=float(dyn.get("cfl", 0.5)), dt=dyn.get("dt"), axisymmetric=bool(p["axisymmetric"]),
+                         frames=ctx.scene.outputs.frames)
+    spent = 0.0
+    for name in ("plasticity", "contact"):  # each declared effect's own seconds, out of the dynamics
+        if name in effects:
+            ctx.effects_ran[name] = ctx.effects_ran.get(name, 0.0) + res["timings"][name]
+            spent += res["timings"][name]
+    ctx.effects_ran["dynamics"] -= spent
+    with ctx.phase("post"):
+        traj, model, X = res["trajectory"], res["model"], res["X"]
+        sig = res["sigma"]
+        nodal = model.nodal_average
+        fields = {"velocity": traj.v, "eps_p": res["eps_p_nodal"],
+                  "stress": nodal(np.column_stack([sig[:, 0, 0], sig[:, 1, 1], sig[:, 0, 1], sig[:, 2, 2]])),
+                  "von_mises": nodal(von_mises(sig)),
+                  "volume": np.asarray(res["ops"].Phi.T @ res["weights"]).ravel()}
+        history = {k: np.asarray(v) for k, v in traj.history.items()}
+        info = traj.summary()
+        info.update({"n_r": res["n_r"], "n_z": res["n_z"], "elements": res["n_r"] * res["n_z"],
+                     "eps_p_max": float(np.max(res["eps_p"])), "energy0": res["energy0"],
+                     "eps_p_block": block_average(res["points"], res["weights"], res["eps_p"], R0, L0),
+                     "energy": res["energies"], "threads": model.threads,
+                     "variable_step": dyn.get("dt") is None})
+        if res["wall"] is not None:
+            w = res["wall"]
+            info["contact"] = {"impulse": w.impulse, "t_first": w.t_first, "t_last": w.t_last,
+                               "contact_loss": res["energies"]["contact_loss"]}
+        frames = [(t, {"u": u, "velocity": v}) for t, u, v in traj.frames]
+        ctx.notes.append(f"fem explicit: {res['n_r']} x {res['n_z']} mean-dilatation Q4, {traj.steps} steps "
+                         f"(smallest dt {traj.dt:.3g}, stable {traj.dt_critical:.3g}), energy balance drift "
+                         f"{traj.energy_drift:.2e}")
+    return ParticleSolution("fem", X, traj.u, fields, history, frames, info)
+
+
 def cooks_reference(*args: Any, **kwargs: Any) -> dict[str, Any]:
     """Cook's membrane reference value; see ``fem_reference.reference.cooks_reference``."""
     from .reference import cooks_reference as _cooks
@@ -111,7 +179,7 @@ FEM_METHOD = Method(
     name="fem",
     solve=solve,
     options=OPTIONS,
-    effects=frozenset({"gravity", "dynamics"}),
+    effects=frozenset({"gravity", "dynamics", "plasticity", "contact"}),
     order=_order,
     label=lambda o: f"fem-{o.get('element', 'P1')}",
     analyses=frozenset({"static", "explicit"}),

@@ -29,6 +29,7 @@ for _module in (
     "colliding_rings",
     "tension_block",
     "block_3d_tension",
+    "taylor_bar",
 ):
     try:
         __import__(f"{__name__}.{_module}")
