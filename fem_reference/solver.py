@@ -44,7 +44,7 @@ from skfem import (
 )
 from skfem import solve as skfem_solve
 
-from meshverify.errors import SceneError, SolveError
+from meshverify.errors import SolveError
 from meshverify.linalg import direct_solve
 
 from .mesh import mesh_from_nodes, part_facets
@@ -174,15 +174,15 @@ def solve_on_mesh(
     intorder: int = 0,
     *,
     phase: Callable[[str], contextlib.AbstractContextManager] = _no_phase,
-    gravity: Callable[[], contextlib.AbstractContextManager] | None = None,
+    body_force: Callable[[np.ndarray], np.ndarray | None] | None = None,
     spacing: float | None = None,
 ) -> FemSolution:
     """Assemble and solve ``problem`` on a ready skfem ``mesh`` with ``element`` (P1|P2|Q1|Q2).
 
     ``solver`` in auto | direct | amg; ``intorder`` 0 = skfem's default (2 x element degree),
     else the polynomial degree the cell and facet quadratures integrate exactly. ``phase(name)``
-    times "shape", "assemble", "solve", "post"; ``gravity()`` (a context manager yielding the
-    effect's parameters {"g": [gx, gy]}) adds rho g to the body force. ``spacing`` is the
+    times "shape", "assemble", "solve", "post"; ``body_force(x)`` (the run context's sum of the
+    declared effects' body-force terms, e.g. rho g; None if none) adds to the load. ``spacing`` is the
     nominal h used for boundary tolerances. Returns the FemSolution.
     """
     ncomp = problem.n_components
@@ -218,14 +218,9 @@ def solve_on_mesh(
             if bc.kind == "neumann":
                 fb = fbases[bc.part]
                 F = F + _load(fb, _at_points(bc.value, np.asarray(fb.global_coordinates()), np.asarray(fb.normals)))
-        if gravity is not None:
-            if problem.kind != "elasticity":
-                raise SceneError("effects.gravity", "declared", "elasticity problems",
-                                 f"needs a displacement field; problem {problem.name!r} is scalar")
-            with gravity() as params:
-                g = np.asarray(params.get("g", [0.0, -9.81]), float)
-                rho = problem.material.rho
-                F = F + _load(basis, np.broadcast_to((rho * g)[:, None, None], (2, *xq.shape[1:])))
+        b = body_force(xq.reshape(2, -1).T) if body_force is not None else None  # declared effects' terms
+        if b is not None:
+            F = F + _load(basis, b.T.reshape((b.shape[1], *xq.shape[1:])))
         # Dirichlet: interpolate the data at the dofs of the part's facets, fixed components only
         u = np.zeros(basis.N)
         fixed = np.zeros(basis.N, bool)
@@ -276,9 +271,9 @@ def solve(ctx: RunContext) -> FemSolution:
             raise SolveError("fem: the run has no node set to build the mesh from")
         mesh, notes = mesh_from_nodes(nodes, problem.domain, element)
     ctx.notes.extend(notes)
-    gravity = (lambda: ctx.effect("gravity")) if "gravity" in ctx.scene.effects else None
     sol = solve_on_mesh(problem, mesh, element, opts.get("solver", "auto"), int(opts.get("intorder", 0)),
-                        phase=ctx.phase, gravity=gravity, spacing=nodes.spacing)
+                        phase=ctx.phase, body_force=ctx.body_force if ctx.scene.effects else None,
+                        spacing=nodes.spacing)
     ctx.notes.append(f"fem: {element} on {sol.info['n_elements']} elements, {sol.n_dof} dofs, "
                      f"{sol.info['solver']} solver")
     return sol

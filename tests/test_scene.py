@@ -80,10 +80,20 @@ def test_unsupported_effect_lists_the_methods_that_support_it(base_scene):
     with pytest.raises(SceneError) as info:
         scene_from_dict(base_scene)
     assert str(info.value).endswith("is not supported by method 'fem'; allowed: methods that support it: sph")
-    base_scene["effects"] = {"plasticity": {"yield_stress": 1.0}}
-    with pytest.raises(SceneError) as info:
-        scene_from_dict(base_scene)
-    # no installed method does plasticity yet; the message says so instead of listing nothing
+    from meshverify.effects import EFFECTS, Effect, register_effect
+
+    @register_effect
+    class Unsupported(Effect):  # an effect that no installed method supports
+        name = "test_unsupported"
+        doc = "a throw-away effect"
+
+    base_scene["effects"] = {"test_unsupported": {}}
+    try:
+        with pytest.raises(SceneError) as info:
+            scene_from_dict(base_scene)
+    finally:
+        del EFFECTS["test_unsupported"]
+    # the message says so instead of listing nothing
     assert str(info.value).endswith("allowed: no installed method supports it yet")
 
 

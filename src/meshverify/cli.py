@@ -112,7 +112,7 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     result = analyse_modes(scene, k=args.k)
     if args.out:
         from .report.modes import plot_mode
-        from .run import write_json_atomic
+        from .atomic import write_json_atomic
 
         write_json_atomic(Path(args.out) / "modes.json", result)
         plot_mode(result, Path(args.out) / "lowest_mode.png")
@@ -138,7 +138,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         sizes = [1e5, 1e6] if args.quick else [float(v) for v in (args.sizes or "1e5,1e6,1e7").split(",")]
         rows = bench_bonds(sizes)
         if args.out:
-            from .run import write_json_atomic
+            from .atomic import write_json_atomic
 
             write_json_atomic(Path(args.out) / "bench_pd.json", rows)
         print(json.dumps(rows, indent=2) if args.json else format_pd_bench(rows))
@@ -155,7 +155,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
         rows = sph_bench(sizes, steps, args.pysph, report)
         if args.out:
-            from .run import write_json_atomic
+            from .atomic import write_json_atomic
 
             write_json_atomic(Path(args.out) / "bench_sph.json", rows)
         print(json.dumps(rows, indent=2) if args.json else format_sph_bench(rows))
@@ -172,7 +172,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     rows = run_bench(cases, progress)
     if args.out:
-        from .run import write_json_atomic
+        from .atomic import write_json_atomic
 
         write_json_atomic(Path(args.out) / "bench.json", rows)
     print(json.dumps(rows, indent=2) if args.json else format_bench(rows))
@@ -307,6 +307,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=_cmd_report)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
+    from .stability.cli import add_parser as add_stability_parser
+
+    add_stability_parser(sub)
     sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(
         func=_cmd_effects)
     return p

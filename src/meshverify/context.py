@@ -8,6 +8,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 if TYPE_CHECKING:
     from .nodes import NodeSet
     from .problems import Problem
@@ -49,6 +51,20 @@ class RunContext:
             yield
         finally:
             self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+
+    def body_force(self, x: np.ndarray) -> np.ndarray | None:
+        """Sum of the body-force terms of the declared effects at points x (n, 2), (n, ncomp); None
+        when no declared effect has one. Each term is timed under its effect's name."""
+        from .effects import EFFECTS
+
+        total = None
+        for name in self.scene.effects:
+            if EFFECTS[name].body_force is None:
+                continue
+            with self.effect(name) as params:
+                b = EFFECTS[name].body_force(params, self.problem.material, x)
+            total = b if total is None else total + b
+        return total
 
     @contextmanager
     def effect(self, name: str) -> Iterator[dict[str, Any]]:

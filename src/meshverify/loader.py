@@ -205,7 +205,7 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
     options = validate_table(method_table, method.schema(), "method.")
 
     nodes = _nodes(_table(data, "nodes", True), problem.domain)
-    effects = validate_effects(effects_table, method)
+    effects = validate_effects(effects_table, method, problem.kind)
     if method.check is not None:
         method.check(problem, options, effects)
 

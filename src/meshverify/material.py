@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["Material"]
+__all__ = ["Material", "von_mises"]
 
 
 @dataclass(frozen=True)
@@ -64,3 +64,20 @@ class Material:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+def von_mises(sigma: np.ndarray) -> np.ndarray:
+    """Von Mises equivalent stress q = sqrt(3/2 s : s), s = sigma - tr(sigma) I / 3.
+
+    sigma: (n, 3, 3), or (n, 2, 2) in-plane stresses with sigma_33 = 0 (plane stress; for plane
+    strain pass the full (n, 3, 3) tensor). Returns (n,). In 2D with sigma_33 = 0 this is
+    sqrt(s_xx^2 - s_xx s_yy + s_yy^2 + 3 s_xy^2).
+    """
+    sigma = np.asarray(sigma, dtype=float)
+    if sigma.shape[1:] == (2, 2):
+        full = np.zeros((len(sigma), 3, 3))
+        full[:, :2, :2] = sigma
+        sigma = full
+    tr = np.trace(sigma, axis1=1, axis2=2)
+    s = sigma - (tr / 3.0)[:, None, None] * np.eye(3)[None]
+    return np.sqrt(1.5 * np.einsum("nij,nij->n", s, s))

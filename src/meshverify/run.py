@@ -7,10 +7,8 @@ rename), so a reader never sees half a result and result.json appears last.
 
 from __future__ import annotations
 
-import json
-import os
+import math
 import platform
-import tempfile
 import time
 import traceback
 from pathlib import Path
@@ -19,41 +17,18 @@ from typing import Any
 import numpy as np
 
 from . import __version__
+from .atomic import atomic_path, write_json_atomic
 from .context import RunContext
 from .errors import MeshverifyError, SceneError, SolveError
-from .methods import get_method
+from .material import von_mises
+from .methods import Method, get_method
 from .nodes import make_nodes
 from .norms import error_norms, nodal_error
 from .scene import Scene
 from .solution import ParticleSolution, Solution
 
-__all__ = ["run_scene", "write_json_atomic", "write_fields", "write_frames"]
+__all__ = ["run_scene", "solve", "measure", "write_outputs", "write_json_atomic", "write_fields", "write_frames"]
 
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    """Write JSON to ``path`` through a temporary file in the same folder and os.replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(data, fh, indent=2, default=_json_default)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, tuple | set | frozenset):
-        return list(o)
-    return str(o)
 
 
 def _pad3(a: np.ndarray) -> np.ndarray:
@@ -117,9 +92,7 @@ def _field_data(scene: Scene, problem, solution: Solution, points: np.ndarray) -
             if "stress" in fields:
                 s = problem.material.stress(g)
                 data["stress"] = np.column_stack([s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]])
-                data["von_mises"] = np.sqrt(
-                    s[:, 0, 0] ** 2 - s[:, 0, 0] * s[:, 1, 1] + s[:, 1, 1] ** 2 + 3 * s[:, 0, 1] ** 2
-                )
+                data["von_mises"] = von_mises(s)
     return data
 
 
@@ -127,18 +100,10 @@ def write_fields(path: Path, points: np.ndarray, cells, point_data: dict[str, np
     """Write a VTU file with meshio, atomically (temporary name ending in .vtu, then rename)."""
     import meshio
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     pts = np.column_stack([points, np.zeros((len(points), 3 - points.shape[1]))])
     mesh = meshio.Mesh(pts, cells, point_data=point_data)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".vtu")
-    os.close(fd)
-    try:
+    with atomic_path(path, ".vtu") as tmp:
         meshio.write(tmp, mesh, file_format="vtu")
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def write_frames(path: Path, points: np.ndarray, frames: list[tuple[float, dict[str, np.ndarray]]]) -> None:
@@ -147,21 +112,12 @@ def write_frames(path: Path, points: np.ndarray, frames: list[tuple[float, dict[
     working directory rather than next to the .xdmf (meshio 5.3), which a library must not do."""
     import meshio
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     pts = np.column_stack([points, np.zeros((len(points), 3 - points.shape[1]))])
     cells = [("vertex", np.arange(len(points)).reshape(-1, 1))]
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=".xdmf")
-    os.close(fd)
-    try:
-        with meshio.xdmf.TimeSeriesWriter(tmp, data_format="XML") as writer:
-            writer.write_points_cells(pts, cells)
-            for t, data in frames:
-                writer.write_data(float(t), point_data={k: _pad3(np.asarray(v)) for k, v in data.items()})
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with atomic_path(path, ".xdmf") as tmp, meshio.xdmf.TimeSeriesWriter(tmp, data_format="XML") as writer:
+        writer.write_points_cells(pts, cells)
+        for t, data in frames:
+            writer.write_data(float(t), point_data={k: _pad3(np.asarray(v)) for k, v in data.items()})
 
 
 def _finite(solution: Solution) -> None:
@@ -175,11 +131,13 @@ def _finite(solution: Solution) -> None:
 
 
 def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
-    """Run one validated scene; returns the result record, written to ``out`` if given.
+    """Run one validated scene: solve, measure, write. Returns the result record, written to ``out``
+    if given.
 
     Input errors (SceneError) propagate before anything is written. A run that fails while
-    solving (SolveError, or any unexpected exception) returns and writes a record with
-    ``status = "failed"`` and the diagnosis in ``error``; nothing half-computed is reported.
+    solving or measuring (SolveError, or any unexpected exception) returns and writes a record with
+    ``status = "failed"`` and the diagnosis in ``error``; nothing half-computed is reported: a
+    non-finite solution or quantity is a failure with its diagnosis, never ``ok`` with a NaN.
     """
     t_start = time.perf_counter()
     method = get_method(scene.method.name)
@@ -190,55 +148,16 @@ def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
             "has no essential boundary conditions, so a static solve is singular",
         )
     ctx = RunContext(scene=scene, problem=problem, nodes=None)
-    record: dict[str, Any] = {
-        "scene": scene.to_dict(),
-        "scene_key": scene.key(),
-        "problem": problem.name,
-        "method": method.name,
-        "n_nodes": None,
-        "n_dof": None,
-        "h": scene.nodes.spacing,
-        "errors": {},
-        "quantities": {},
-        "timings": {},
-        "effects": [],
-        "status": "ok",
-        "version": __version__,
-        "notes": ctx.notes,
-    }
+    record = _new_record(scene, problem, method, ctx)
     solution: Solution | None = None
+    visual = None
     try:
-        if not method.particles:  # particle methods build their particles in their own "nodes" phase
-            with ctx.phase("nodes"):
-                ns = scene.nodes
-                ctx.nodes = make_nodes(problem.domain, ns.kind, ns.spacing, ns.jitter, ns.seed, ns.file)
-        solution = method.solve(ctx)
-        _finite(solution)
+        solution = solve(ctx, method)
         with ctx.phase("post"):
-            record["n_nodes"] = int(len(solution.nodes))
-            record["n_dof"] = int(solution.n_dof)
-            norms = scene.outputs.norms
-            if problem.has_exact and scene.effects:
-                ctx.notes.append("errors not computed: the exact solution does not include the declared "
-                                 f"effects {sorted(scene.effects)}")
-            elif problem.has_exact:
-                record["errors"] = error_norms(problem, solution, scene.nodes.spacing, norms)
-                if "nodal" in norms:
-                    record["errors"]["nodal"] = nodal_error(
-                        problem, _xy(solution.nodes), solution.values, _volumes(ctx, solution)
-                    )
-            else:
-                ctx.notes.append(f"problem {problem.name!r} has no exact solution: errors are not computed")
-            declared = set(scene.effects)
-            record["quantities"] = {q.name: q.measure(solution) for q in problem.quantities()
-                                    if q.applies(declared)}
-            if getattr(solution, "info", None):
-                record["dynamics"] = dict(solution.info)
-            history = getattr(solution, "history", None)
-            if history:
-                record["history"] = {k: np.asarray(v).tolist() for k, v in history.items()}
-            vis_points, vis_cells = solution.visualisation()
-            point_data = _field_data(scene, problem, solution, vis_points) if scene.outputs.vtu else None
+            measure(record, ctx, solution)
+            if scene.outputs.vtu:
+                points, cells = solution.visualisation()
+                visual = (points, cells, _field_data(scene, problem, solution, points))
     except MeshverifyError as exc:
         if isinstance(exc, SceneError):
             raise
@@ -254,25 +173,84 @@ def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
     record["environment"] = {"python": platform.python_version(), "machine": platform.machine(),
                              "numpy": np.__version__}
     if out is not None:
-        out = Path(out)
-        if record["status"] == "ok" and scene.outputs.vtu and point_data is not None:
-            write_fields(out / "fields.vtu", vis_points, vis_cells, point_data)
-        frames = getattr(solution, "frames", None)
-        if record["status"] == "ok" and frames and scene.outputs.frames:
-            write_frames(out / "frames.xdmf", solution.nodes, frames)
-            record["frames"] = {"file": "frames.xdmf", "count": len(frames)}
-        if record["status"] == "ok" and record.get("history"):
+        write_outputs(Path(out), record, ctx, solution, visual)
+    return record
+
+
+def _new_record(scene: Scene, problem, method: Method, ctx: RunContext) -> dict[str, Any]:
+    return {
+        "scene": scene.to_dict(), "scene_key": scene.key(), "problem": problem.name, "method": method.name,
+        "n_nodes": None, "n_dof": None, "h": scene.nodes.spacing, "errors": {}, "quantities": {},
+        "timings": {}, "effects": [], "status": "ok", "version": __version__, "notes": ctx.notes,
+    }
+
+
+def solve(ctx: RunContext, method: Method) -> Solution:
+    """Nodes (for the Galerkin methods; particle methods build their own) and the method's solve;
+    a solution with non-finite values is a SolveError."""
+    if not method.particles:
+        with ctx.phase("nodes"):
+            ns = ctx.scene.nodes
+            ctx.nodes = make_nodes(ctx.problem.domain, ns.kind, ns.spacing, ns.jitter, ns.seed, ns.file)
+    solution = method.solve(ctx)
+    _finite(solution)
+    return solution
+
+
+def measure(record: dict[str, Any], ctx: RunContext, solution: Solution) -> None:
+    """Sizes, error norms (where the exact solution holds for the declared effects), the problem's
+    quantities of interest, and the explicit run's summary and history, into ``record``."""
+    scene, problem = ctx.scene, ctx.problem
+    record["n_nodes"] = int(len(solution.nodes))
+    record["n_dof"] = int(solution.n_dof)
+    norms = scene.outputs.norms
+    if problem.has_exact and scene.effects:
+        ctx.notes.append("errors not computed: the exact solution does not include the declared "
+                         f"effects {sorted(scene.effects)}")
+    elif problem.has_exact and problem.dimension == 3 and norms:
+        ctx.notes.append("errors not computed: the norm quadrature is 2D and this problem is 3D; its "
+                         "quantities compare the solution with the exact one")
+    elif problem.has_exact:
+        record["errors"] = error_norms(problem, solution, scene.nodes.spacing, norms)
+        if "nodal" in norms:
+            record["errors"]["nodal"] = nodal_error(problem, _xy(solution.nodes), solution.values,
+                                                    _volumes(ctx, solution))
+    else:
+        ctx.notes.append(f"problem {problem.name!r} has no exact solution: errors are not computed")
+    declared = set(scene.effects)
+    record["quantities"] = {q.name: q.measure(solution) for q in problem.quantities() if q.applies(declared)}
+    bad = {**{f"errors.{k}": v for k, v in record["errors"].items()},
+           **{f"quantities.{k}": v["value"] for k, v in record["quantities"].items()}}
+    bad = {k: v for k, v in bad.items() if not math.isfinite(v)}
+    if bad:
+        raise SolveError(f"{', '.join(sorted(bad))} {'is' if len(bad) == 1 else 'are'} not finite "
+                         f"({', '.join(f'{v}' for v in bad.values())}): the solution cannot be measured there "
+                         "(a point outside the solution's reach, or a diverged run); nothing is reported as ok")
+    if solution.info:
+        record["dynamics"] = dict(solution.info)
+    if solution.history:
+        record["history"] = {k: np.asarray(v).tolist() for k, v in solution.history.items()}
+
+
+def write_outputs(out: Path, record: dict[str, Any], ctx: RunContext, solution: Solution | None, visual) -> None:
+    """fields.vtu, frames.xdmf, history.png and damage.png of a successful run, then result.json
+    (last, so a reader that sees it sees every other file)."""
+    scene, problem = ctx.scene, ctx.problem
+    if record["status"] == "ok" and solution is not None:
+        if visual is not None:
+            write_fields(out / "fields.vtu", *visual)
+        if solution.frames and scene.outputs.frames:
+            write_frames(out / "frames.xdmf", solution.nodes, solution.frames)
+            record["frames"] = {"file": "frames.xdmf", "count": len(solution.frames)}
+        if record.get("history"):
             from .report.figures import history_figure
 
-            history_figure(record["history"], out / "history.png", f"{problem.name} ({method.name})")
-        fields = getattr(solution, "fields", None) or {}
-        if record["status"] == "ok" and "fracture" in scene.effects and "damage" in fields \
-                and solution.nodes.shape[1] == 2:
+            history_figure(record["history"], out / "history.png", f"{problem.name} ({record['method']})")
+        if "fracture" in scene.effects and "damage" in solution.fields and solution.nodes.shape[1] == 2:
             from .report.figures import damage_figure
 
-            damage_figure(solution.nodes, fields["damage"], out / "damage.png", f"{problem.name}: damage")
-        write_json_atomic(out / "result.json", record)
-    return record
+            damage_figure(solution.nodes, solution.fields["damage"], out / "damage.png", f"{problem.name}: damage")
+    write_json_atomic(out / "result.json", record)
 
 
 def _volumes(ctx: RunContext, solution: Solution) -> np.ndarray:

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any
 
 import numpy as np
 
@@ -20,6 +23,13 @@ class Solution(ABC):
 
     method: str
     n_components: int
+    #: optional parts, empty unless a method gives them (explicit and particle runs): fields name ->
+    #: (n, ...) nodal/particle arrays, history name -> (n_samples,) time series, frames (t, point
+    #: data) snapshots, info: facts for result.json's "dynamics" (steps, dt, energy drift, ...)
+    fields: Mapping[str, np.ndarray] = MappingProxyType({})
+    history: Mapping[str, np.ndarray] = MappingProxyType({})
+    frames: list[tuple[float, dict[str, np.ndarray]]] | tuple = ()
+    info: Mapping[str, Any] = MappingProxyType({})
 
     @property
     @abstractmethod

@@ -35,7 +35,6 @@ import json
 import os
 import platform
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -251,7 +250,7 @@ def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
 
 
 def _write_json(path: Path, data: Any) -> None:
-    from .run import write_json_atomic
+    from .atomic import write_json_atomic
 
     write_json_atomic(path, data)
 
@@ -413,11 +412,7 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
 
 
 def _write_parquet(path: Path, table) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    from .atomic import atomic_path
+
+    with atomic_path(path, ".tmp") as tmp:
         table.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

@@ -113,5 +113,5 @@ class Bar1D(Problem):
                      "displacement at x = L (the last two particles extrapolated)", "u = F x / (E A)"),
             Quantity("wave_speed", self.wave_speed, self._measured_wave_speed,
                      "front speed between x = L/4 and 3L/4", "c = sqrt(E / rho)",
-                     requires=("dynamics",), tolerates=("artificial_viscosity", "damping")),
+                     requires=("dynamics",)),
         ]

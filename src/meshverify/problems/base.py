@@ -60,14 +60,17 @@ class Quantity:
     description: str = ""
     source: str = ""
     #: effects the quantity needs (a period needs dynamics); it is measured only when all of them
-    #: are declared and every other declared effect is in ``tolerates``
+    #: are declared and every other declared effect leaves the physics as it is (a numerical device,
+    #: ``Effect.physical = False``, such as artificial viscosity) or is listed in ``tolerates``
     requires: tuple[str, ...] = ()
     tolerates: tuple[str, ...] = ()
 
     def applies(self, effects: set[str] | frozenset[str]) -> bool:
         """True when this quantity means something for a run with the declared ``effects``."""
-        effects = set(effects)
-        return set(self.requires) <= effects and effects - set(self.requires) <= set(self.tolerates)
+        from ..effects import EFFECTS
+
+        others = set(effects) - set(self.requires) - set(self.tolerates)
+        return set(self.requires) <= set(effects) and not any(EFFECTS[e].physical for e in others if e in EFFECTS)
 
     def measure(self, solution: Solution) -> dict[str, float]:
         value = float(self.evaluate(solution))
@@ -133,10 +136,12 @@ class Problem(ABC):
     def n_components(self) -> int:
         return 1 if self.kind == "poisson" else 2
 
-    @property
-    def dynamic_only(self) -> bool:
-        """True when the problem only makes sense as an explicit run (an impact)."""
-        return self.analyses == frozenset({"explicit"})
+    #: True when the problem only makes sense as an explicit run (set from ``analyses``)
+    dynamic_only: ClassVar[bool] = False
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.dynamic_only = cls.analyses == frozenset({"explicit"})
 
     def has_supports(self) -> bool:
         """True when some essential condition (Dirichlet part) holds the body in a static solve."""

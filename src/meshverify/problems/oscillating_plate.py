@@ -124,5 +124,4 @@ class OscillatingPlate(Problem):
         return [Quantity("period", reference,
                          lambda s: period_from_crossings(s.history["t"], s.history["tip_uy"]),
                          "first-mode period from the tip displacement's zero crossings",
-                         source, requires=("dynamics",),
-                         tolerates=("artificial_viscosity", "artificial_stress", "damping"))]
+                         source, requires=("dynamics",))]

@@ -25,7 +25,7 @@ from .base import BoundaryCondition, Problem, Quantity, register_problem
 
 __all__ = ["TensionBlock"]
 
-_DYNAMIC = dict(requires=("dynamics",), tolerates=("artificial_viscosity", "artificial_stress", "damping"))
+_DYNAMIC = dict(requires=("dynamics",))
 
 
 @register_problem

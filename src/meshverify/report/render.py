@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ..atomic import atomic_path
 from ..norms import PATCH_TOL
 from . import figures as figs
 from .analysis import (
@@ -118,8 +119,9 @@ def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> d
     _guard(_environment, ctx)
 
     md, page = out / "report.md", out / "index.html"
-    md.write_text(doc.markdown(), encoding="utf-8")
-    page.write_text(doc.html(), encoding="utf-8")
+    for path, text in ((md, doc.markdown()), (page, doc.html())):
+        with atomic_path(path) as tmp:
+            tmp.write_text(text, encoding="utf-8")
     return {"markdown": md, "html": page, "figures": list(ctx.figures), "notes": list(ctx.notes)}
 
 

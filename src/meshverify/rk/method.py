@@ -264,11 +264,10 @@ def solve(ctx: RunContext) -> RKSolution:
     ctx.timings["shape"] -= sum(search)
     with ctx.phase("assemble"):
         K, f = assemble(rule, problem, opts["bc"], opts["beta"], h)
-        if "gravity" in ctx.scene.effects:
-            with ctx.effect("gravity") as params:
-                rho_g = problem.material.rho * np.asarray(params["g"])
-                U = _value_operators(rule.domain.Phi, 2)
-                f = f + sum(U[c].T @ (rule.domain.weights * rho_g[c]) for c in range(2))
+        b = ctx.body_force(rule.domain.points)  # the declared effects' body-force terms (gravity)
+        if b is not None:
+            U = _value_operators(rule.domain.Phi, problem.n_components)
+            f = f + sum(U[c].T @ (rule.domain.weights * b[:, c]) for c in range(problem.n_components))
     with ctx.phase("solve"):
         d = _solve_linear(K, f, opts["solver"])
     coeffs = d.reshape(problem.n_components, -1).T.copy()
