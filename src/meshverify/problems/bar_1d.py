@@ -45,6 +45,13 @@ class Bar1D(Problem):
     kind = "elasticity"
     galerkin = False
     dimension = 1
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    L: float
+    A: float
+    F: float
+    v0: float
+    t_pulse: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "L": Option("float", 1.0, "bar length (x in [0, L])", low=0.0),
         "A": Option("float", 1.0, "cross-section area", low=0.0),
@@ -58,6 +65,9 @@ class Bar1D(Problem):
     @property
     def n_components(self) -> int:
         return 1
+
+    def cross_section_area(self) -> float:
+        return float(self.A)
 
     def build_domain(self) -> QuadDomain:
         L = float(self.L)

@@ -78,6 +78,11 @@ class Quantity:
         return {"value": value, "reference": float(self.reference), "rel_error": float(rel)}
 
 
+#: instance attributes of every problem that a parameter of the same name must not replace (the
+#: manufactured problem's ``domain`` parameter is read from ``params``)
+_RESERVED = frozenset({"domain", "material", "params", "name", "kind"})
+
+
 class Problem(ABC):
     """Base class; subclasses set the class attributes and implement the hooks below."""
 
@@ -120,7 +125,7 @@ class Problem(ABC):
     def __init__(self, params: dict[str, Any], material: Material | None):
         self.params = dict(params)
         for name in type(self).parameters:  # declared parameters as attributes: self.L, self.P, ...
-            if name in self.params:
+            if name in self.params and name not in _RESERVED:
                 setattr(self, name, self.params[name])
         self.material = material
         self.domain: Domain = self.build_domain()

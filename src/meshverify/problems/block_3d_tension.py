@@ -38,6 +38,11 @@ class Block3DTension(Problem):
     kind = "elasticity"
     galerkin = False
     dimension = 3
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    L: float
+    W: float
+    sigma: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "L": Option("float", 1.0, "block length (x in [0, L])", low=0.0),
         "W": Option("float", 0.5, "block width and height (y, z in [0, W])", low=0.0),

@@ -32,6 +32,13 @@ class CollidingRings(Problem):
     analyses = frozenset({"explicit"})  # an explicit run only
     has_exact = False
     expected_rates: ClassVar[dict] = {}
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    r_inner: float
+    r_outer: float
+    gap: float
+    Vf: float
+    duration: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "r_inner": Option("float", 0.03, "inner radius", low=0.0),
         "r_outer": Option("float", 0.04, "outer radius (above r_inner)", low=0.0),

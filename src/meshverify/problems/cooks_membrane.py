@@ -42,6 +42,9 @@ class CooksMembrane(Problem):
     name = "cooks_membrane"
     description = "Cook's membrane: clamped tapered panel under end shear; u_y at (48, 52)"
     kind = "elasticity"
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    F: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "F": Option("float", 1.0, "total vertical shear force on the right edge (per unit thickness)"),
     }

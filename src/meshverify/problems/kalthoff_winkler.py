@@ -93,6 +93,17 @@ class KalthoffWinkler(Problem):
     galerkin = False
     analyses = frozenset({"explicit"})  # an impact: explicit runs only
     expected_rates: ClassVar[dict] = {}
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    L: float
+    H: float
+    a: float
+    b: float
+    v0: float
+    ramp: float
+    duration: float
+    damage_threshold: float
+    fit_start: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "L": Option("float", 0.1, "plate length along the impact (x in [0, L]), m", low=0.0),
         "H": Option("float", 0.2, "plate height (y in [-H/2, H/2]), m", low=0.0),

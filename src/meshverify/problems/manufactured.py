@@ -139,6 +139,13 @@ class Manufactured(Problem):
     description = "Your own exact solution (sympy expressions u, or ux and uy); loads derived symbolically"
     kind = "poisson"  # default only: resolve_kind(params) / the instance attribute give the real kind
     analyses = frozenset({"static"})
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    u: str | None
+    ux: str | None
+    uy: str | None
+    polygon: Any
+    dirichlet: list[str] | None
+
     parameters: ClassVar[dict[str, Option]] = {
         "u": Option("str", None, "exact solution of a Poisson problem, a sympy expression in x and y"),
         "ux": Option("str", None, "exact x displacement (elasticity), a sympy expression in x and y"),

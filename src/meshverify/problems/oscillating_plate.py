@@ -72,6 +72,12 @@ class OscillatingPlate(Problem):
     analyses = frozenset({"explicit"})  # an explicit run only
     has_exact = False
     expected_rates: ClassVar[dict] = {}
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    L: float
+    H: float
+    Vf: float
+    periods: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "L": Option("float", 0.2, "plate length", low=0.0),
         "H": Option("float", 0.02, "plate thickness (y in [-H/2, H/2])", low=0.0),

@@ -49,6 +49,14 @@ class PlateCenterCrack(Problem):
     #: a fracture problem of the particle methods (no Galerkin scenes)
     galerkin = False
     expected_rates: ClassVar[dict] = {}
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    W: float
+    H: float
+    a: float
+    sigma: float
+    G0: float
+    growth: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "W": Option("float", 1.0, "plate width (x in [-W/2, W/2])", low=0.0),
         "H": Option("float", 2.0, "plate height (y in [-H/2, H/2])", low=0.0),

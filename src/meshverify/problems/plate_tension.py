@@ -31,6 +31,11 @@ class PlateTension(Problem):
     name = "plate_tension"
     description = "plate in uniaxial tension with symmetry rollers: u_x = sigma x/E, u_y = -nu sigma y/E"
     kind = "elasticity"
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    L: float
+    W: float
+    sigma: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "L": Option("float", 1.0, "plate length (x in [0, L])", low=0.0),
         "W": Option("float", 1.0, "plate width (y in [0, W])", low=0.0),

@@ -61,6 +61,11 @@ class PlateWithHole(Problem):
     name = "plate_with_hole"
     description = "Kirsch plate with a circular hole under uniaxial tension; hoop stress 3 sigma0 at (0, a)"
     kind = "elasticity"
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    a: float
+    width: float
+    sigma0: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "a": Option("float", 1.0, "hole radius", low=0.0),
         "width": Option("float", 5.0, "side of the quarter plate [0, width]^2 (must exceed a)", low=0.0),

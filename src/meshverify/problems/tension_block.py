@@ -37,6 +37,12 @@ class TensionBlock(Problem):
     analyses = frozenset({"explicit"})  # an explicit run only
     has_exact = False
     expected_rates: ClassVar[dict] = {}
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    stress: float
+    perturbation: float
+    seed: int
+    duration: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "stress": Option("float", 0.01, "uniform biaxial stress sigma0 (> 0 tension, < 0 compression)"),
         "perturbation": Option("float", 1e-3, "random initial displacement amplitude in units of dx", low=0.0),

@@ -36,6 +36,11 @@ class TimoshenkoBeam(Problem):
     name = "timoshenko_beam"
     description = "Cantilever with parabolic end shear (Timoshenko & Goodier), tip deflection 0.00890"
     kind = "elasticity"
+    #: the parameters below, as typed attributes (set by Problem.__init__)
+    L: float
+    D: float
+    P: float
+
     parameters: ClassVar[dict[str, Option]] = {
         "L": Option("float", 48.0, "beam length (x in [0, L])", low=0.0),
         "D": Option("float", 12.0, "beam depth (y in [-D/2, D/2])", low=0.0),
