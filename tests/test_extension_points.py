@@ -101,8 +101,8 @@ def test_a_new_effect_term_is_one_class_and_one_line_in_a_method(tmp_path):
         base = {"problem": {"name": "timoshenko_beam"}, "method": {"name": "rkpm"}, "nodes": {"spacing": 3.0},
                 "material": {"rho": 1.0e4 / 9.81}, "outputs": {"norms": []}}
         load = run_scene(scene_from_dict({**base, "effects": {"test_uniform_load": {}}}), tmp_path / "load")
-        gravity = run_scene(scene_from_dict({**base, "effects": {"gravity": {}}}), tmp_path / "gravity")
-        plain = run_scene(scene_from_dict(base), tmp_path / "plain")
+        run_scene(scene_from_dict({**base, "effects": {"gravity": {}}}), tmp_path / "gravity")
+        run_scene(scene_from_dict(base), tmp_path / "plain")
         assert load["effects"] == ["test_uniform_load"] and "test_uniform_load" in load["timings"]
         u = {k: meshio.read(tmp_path / k / "fields.vtu").point_data["u"] for k in ("load", "gravity", "plain")}
         # rho g = (0, -1e4): the new term is the same load as gravity, to round-off, and it is a load
