@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from .bonds import build_bonds
-from .models import pmb_forces
+from .compiled import NO_FLAGS, pmb_kernel
 
 __all__ = ["lattice_bonds", "numpy_pmb_forces", "numpy_textbook_forces", "bench_bonds", "format_bench"]
 
@@ -47,7 +47,7 @@ def lattice_bonds(n_bonds: float, m: float = 3.0, seed: int = 0):
 
 def numpy_pmb_forces(x: np.ndarray, u: np.ndarray, owner: np.ndarray, indices: np.ndarray, length: np.ndarray,
                      coef: np.ndarray) -> np.ndarray:
-    """The same PMB force density (n, 2) as ``models.pmb_forces``, vectorised over bonds with numpy
+    """The same PMB force density (n, 2) as ``compiled.pmb_kernel(2, False)``, vectorised over bonds with numpy
     (per-component gathers, in-place bond arithmetic, np.bincount per component), with the stored
     bond lengths (nb,): e = (2 xi.eta + eta.eta) / (|xi + eta| + |xi|),
     f_i = sum_b coef_b e_b / (|xi| |xi + eta|) (xi + eta). Agrees with the kernel to about 1e-16."""
@@ -118,8 +118,10 @@ def bench_bonds(sizes=(1e5, 1e6, 1e7), repeats: int = 5) -> list[dict]:
         idx32 = bonds.indices.astype(np.int32)
         f = np.zeros_like(x)
         w = np.zeros(len(x))
-        pmb_forces(x, u, bonds.indptr, idx32, coef, f, w)  # compile / warm up
-        t_nb = _best(pmb_forces, (x, u, bonds.indptr, idx32, coef, f, w), repeats)
+        kernel = pmb_kernel(2, False)  # the compiled variant the solvers run (no breaking)
+        args_nb = (x, u, bonds.indptr, idx32, coef, f, w, NO_FLAGS, NO_FLAGS, 0.0)
+        kernel(*args_nb)  # compile / warm up
+        t_nb = _best(kernel, args_nb, repeats)
         owner = bonds.owner
         args = (x, u, owner, bonds.indices, bonds.length, coef)
         ref = numpy_pmb_forces(*args)

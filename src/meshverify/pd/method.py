@@ -29,6 +29,7 @@ from ..errors import SceneError, SolveError
 from ..methods import Method, register_method
 from ..schema import Option
 from ..solution import ParticleSolution
+from .models import PDMaterial, available_models, get_model
 from .solvers import (
     ExplicitPD,
     Fracture,
@@ -41,11 +42,19 @@ from .solvers import (
     static_solve,
 )
 
-__all__ = ["OPTIONS", "solve", "run_system"]
+__all__ = ["OPTIONS", "options", "check", "solve", "run_system"]
+
+
+def _model_option() -> Option:
+    """``method.model``: one choice per registered model (``models.register_model``)."""
+    models = available_models()
+    return Option("str", "bond", "the material model: " + "; ".join(f"{name}: {m.description}"
+                                                                    for name, m in models.items()),
+                  choices=tuple(models))
+
 
 OPTIONS = {
-    "model": Option("str", "bond", "bond-based PMB (nu fixed) or linear peridynamic solid (any nu)",
-                    choices=("bond", "lps")),
+    "model": _model_option(),
     "horizon_ratio": Option("float", 3.0, "m = delta / dx", low=1.0, low_inclusive=True),
     "volume_correction": Option("str", "exact", "partial volumes of neighbours cut by the horizon",
                                 choices=("exact", "linear", "none")),
@@ -57,6 +66,18 @@ OPTIONS = {
     "adr_tol": Option("float", 1e-8, "adr: stop when ||residual|| <= adr_tol ||residual at u = 0||", low=0.0),
     "adr_max_iter": Option("int", 200_000, "adr: iteration limit (a run that reaches it fails)", low=0),
 }
+
+
+def options() -> dict[str, Option]:
+    """The [method] schema, its model choices read from the registry now (so a model registered after
+    this module was imported is offered too)."""
+    return {**OPTIONS, "model": _model_option()}
+
+
+def check(problem, options: dict, effects: dict) -> None:
+    """At load: the chosen model represents the problem's material in the problem's dimension
+    (``PDModel.check``: bond-based fixes nu at 1/3 or 1/4, LPS has no 1D form), else SceneError."""
+    get_model(options["model"]).check(PDMaterial.of(problem.dimension, 1.0, problem.material))
 
 
 def _body_solution(ctx: RunContext, system: PDSystem, u: np.ndarray, extra: dict[str, np.ndarray],
@@ -117,16 +138,7 @@ def run_system(ctx: RunContext, system: PDSystem) -> ParticleSolution:
         with ctx.phase("solve"):
             u, K = static_solve(system)
     with ctx.phase("post"):
-        if system.params["model"] == "lps":
-            from .models import extension_operator
-
-            E = extension_operator(system.x, system.bonds)
-            b = system.bonds
-            ext = E @ u.ravel()
-            p = system.params
-            dil = 3.0 if system.dim == 3 else 2.0  # theta = (d / m) sum |xi| e w
-            extra["dilatation"] = dil * p["inv_m"] * np.bincount(b.owner, b.length * ext * p["wvol"],
-                                                                 minlength=len(system.x))
+        extra.update(system.model.linear_fields(system.x, system.bonds, u))
     return _body_solution(ctx, system, u, extra)
 
 
@@ -155,15 +167,14 @@ def _explicit(ctx: RunContext, system: PDSystem) -> ParticleSolution:
                 probes[name] = (lambda u, v, t, k=k, c=comp: u[k, c])
             traj = integrate(model, u0, v0, dt, float(t_end), constraints=constraints_of(system, model),
                              probes=probes, frames=ctx.scene.outputs.frames)
-            sa = model.silling_askari_dt()
+            bound = model.step_bound()
             ctx.notes.append(f"explicit: dt = {dt:.6g}, stable step {dt_crit:.6g} (Lanczos)"
-                             + (f", Silling-Askari bound {sa:.6g}" if sa else "")
+                             + (f", {bound[0]} {bound[1]:.6g}" if bound else "")
                              + f", {traj.steps} steps, energy drift {traj.energy_drift:.3e}")
     extra = {"velocity": traj.v}
     if fracture is not None:
         extra["damage"] = fracture.damage(system.bonds)
-    if system.params["model"] == "lps":
-        extra["dilatation"] = model.dilatation
+    extra.update(model.fields())
     body = system.particles.body
     frames = [(t, {"u": u[body], "velocity": v[body]}) for t, u, v in traj.frames]
     history = dict(traj.history)
@@ -183,7 +194,8 @@ def solve(ctx: RunContext) -> ParticleSolution:
 register_method(Method(
     name="pd",
     solve=solve,
-    options=OPTIONS,
+    options=options,
+    check=check,
     effects=frozenset({"dynamics", "fracture"}),
     kinds=frozenset({"elasticity"}),
     label=lambda o: f"pd-{o.get('model', 'bond')}" + ("-adr" if o.get("solver") == "adr" else ""),

@@ -31,47 +31,58 @@ LPS in 3D (Silling et al. 2007, constant influence function)::
 
 with a_fix = 4 m / (15 dev_a) (dev_a = sum |xi|^2 (n_x^2 - n_y^2)^2 w of the interior family: the
 deviatoric strain diag(1, -1, 0) then has the continuum energy 2 mu exactly); theta is exact for any
-uniform strain on a cubic lattice (sum w xi xi^T = m/3 I by symmetry). 3D kernels carry the suffix
-``_3d`` and take x, u (n, 3).
+uniform strain on a cubic lattice (sum w xi xi^T = m/3 I by symmetry).
 
-Kernels loop over particles in parallel (numba prange) on the CSR bond list; each particle sums
-its own bonds (every bond is computed from both ends), so there is no scatter and no atomic. The
-particle order must be spatially coherent (the lattice order of ``meshverify.particles``, bonds
-sorted by neighbour): a random permutation of the same lattice makes the PMB kernel 2.3 times
-slower at 1e7 bonds (neighbour gathers leave the cache).
-Arrays: x, u (n, 2) float64 (1D models pad y = 0), indptr (n + 1,), indices (nb,) int32 (or
-int64), coef / wvol (nb,) float64; the breaking variants also take ``intact`` (nb,) uint8,
-``breakable`` (n,) uint8 and ``s0``. The bond length |xi| is recomputed from x in every kernel
-(it is cheaper than reading it: the step is memory-bound), and the extension is computed as
-e = (2 xi.eta + eta.eta) / (|xi + eta| + |xi|), free of the cancellation of |xi + eta| - |xi| at
-small strains (so a static relaxation converges below a relative residual of 1e-8 at strain 1e-7).
+Model objects. A model is a subclass of ``PDModel`` that owns its parameters (built from the
+[method] table, the material and the lattice by ``build``) and answers everything a solver asks:
+``forces(x, u, state) -> (f, w)`` (nonlinear, through the compiled bond loops of
+``meshverify.pd.compiled``, one source for 2 and 3 components, breaking compiled in only when the
+state carries the fracture effect's flags), ``stiffness`` (the linearised K of the static solve),
+``critical_dt`` (stable explicit step), ``critical_stretch`` (breaking), and the output fields it
+adds. ``pd/solvers.py`` has no branch on the model or the dimension. The built-in models live in
+``pd/pmb.py`` (``BondBased``, "bond") and ``pd/lps.py`` (``LPS``, "lps"); a later model (e.g. the
+non-ordinary state-based correspondence model, Silling et al. 2007 sec. 15, with the shape tensor
+K_i = sum_j w_ij xi xi^T of ``solvers.nonlocal_gradient``) is one module ``pd/correspondence.py``
+with one subclass and one line ``register_model(Correspondence)``, plus its module name in
+``_BUILTIN``; the ``method.model`` choices, the error messages and the tests read the registry.
+
+Kernel arrays (``compiled``): x, u (n, 2) or (n, 3) float64 (1D models pad y = 0), CSR bonds
+``indptr`` (n + 1,), ``indices`` (nb,) int32; per-bond coefficients (nb,). The bond length |xi| is
+recomputed from x in every kernel (it is cheaper than reading it: the step is memory-bound), and the
+extension is computed as e = (2 xi.eta + eta.eta) / (|xi + eta| + |xi|), free of the cancellation of
+|xi + eta| - |xi| at small strains (so a static relaxation converges below a relative residual of
+1e-8 at strain 1e-7). Particle order: spatially coherent (a random permutation of the same lattice
+makes the PMB kernel 2.3 times slower at 1e7 bonds).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from importlib import import_module
+from typing import Any, ClassVar, Protocol
 
 import numpy as np
 import scipy.sparse as sp
-from numba import njit, prange
+import scipy.sparse.linalg as spla
 
 from ..errors import SceneError
 from .bonds import BondFamily, build_bonds
+from .compiled import NO_FLAGS, lps_dilatation_kernel, lps_force_kernel, pmb_kernel
 
-__all__ = ["PDMaterial", "pmb_forces", "pmb_forces_breaking", "lps_dilatation", "lps_forces",
-           "pmb_forces_3d", "pmb_forces_breaking_3d", "lps_dilatation_3d", "lps_dilatation_breaking_3d",
-           "lps_forces_3d", "stiffness_matrix", "extension_operator", "interior_stencil"]
+__all__ = ["PDMaterial", "PDModel", "Lattice", "ForceState", "Breaking", "register_model", "available_models",
+           "get_model", "stiffness_matrix", "extension_operator", "interior_stencil",
+           "pmb_forces", "pmb_forces_breaking", "pmb_forces_3d", "lps_dilatation", "lps_dilatation_breaking",
+           "lps_forces"]
 
 
 @dataclass(frozen=True)
 class PDMaterial:
-    """Elastic constants of one PD model: ``model`` "bond" | "lps", ``dim`` 1 | 2 | 3, horizon ``delta``.
+    """Elastic constants of a PD model in ``dim`` 1 | 2 | 3 with horizon ``delta``.
 
     ``thickness``: t of a 2D model (volumes are t dx^2); ``area``: A of a 1D bar (volumes A dx).
     """
 
-    model: str
     dim: int
     delta: float
     E: float
@@ -82,26 +93,9 @@ class PDMaterial:
     area: float = 1.0
 
     @classmethod
-    def checked(cls, model: str, dim: int, delta: float, material, area: float = 1.0) -> PDMaterial:
-        """Build from a meshverify Material; bond-based with a nu it cannot represent is a SceneError."""
-        m = cls(model, dim, delta, material.E, material.nu, material.plane, material.rho, material.thickness, area)
-        if model == "bond" and dim in (2, 3):
-            fixed = m.fixed_nu
-            where = "3D" if dim == 3 else f"plane {material.plane}"
-            if abs(material.nu - fixed) > 1e-6:
-                raise SceneError(
-                    "material.nu", material.nu,
-                    f"{fixed:.6g} (bond-based PD in {where} fixes Poisson's ratio at "
-                    f"{'1/3' if fixed > 0.3 else '1/4'}); use method.model = \"lps\" for other values",
-                    "cannot be represented by bond-based peridynamics")
-        if model == "lps" and dim not in (2, 3):
-            raise SceneError("method.model", model, "\"bond\" for 1D problems (LPS is implemented in 2D and 3D)",
-                             f"is not available in {dim}D")
-        return m
-
-    @property
-    def fixed_nu(self) -> float:
-        return 1.0 / 3.0 if self.plane == "stress" and self.dim != 3 else 0.25
+    def of(cls, dim: int, delta: float, material, area: float = 1.0) -> PDMaterial:
+        """From a meshverify Material (E, nu, plane, rho, thickness)."""
+        return cls(dim, delta, material.E, material.nu, material.plane, material.rho, material.thickness, area)
 
     @property
     def mu(self) -> float:
@@ -128,6 +122,11 @@ class PDMaterial:
     def bulk3d(self) -> float:
         """Bulk modulus K = E / (3 (1 - 2 nu)), W = K/2 (tr eps)^2 + mu eps^d : eps^d (3D)."""
         return self.E / (3.0 * (1.0 - 2.0 * self.nu))
+
+    @property
+    def bulk(self) -> float:
+        """The bulk modulus of the model's dimension: k' in 2D, K in 3D."""
+        return self.bulk3d if self.dim == 3 else self.bulk2d
 
     @property
     def c11(self) -> float:
@@ -172,319 +171,199 @@ class PDMaterial:
         return math.sqrt(4.0 * math.pi * G0 / (9.0 * self.E * self.delta))
 
 
-# ---- kernels ---------------------------------------------------------------------------------
-#: fastmath without the no-NaN / no-Inf assumptions, so that a blown-up state stays non-finite for the
-#: stability monitor: reassociation (the order of a particle's bond sum), contraction (FMA),
-#: reciprocals, no signed zeros
-_FASTMATH = {"nsz", "arcp", "contract", "afn", "reassoc"}
+# ---- what a model is built from and what a force evaluation carries ---------------------------
+@dataclass(frozen=True)
+class Lattice:
+    """What a model's parameters are computed from: particles ``x`` (n, dim) at lattice spacing ``dx``,
+    the bond family (after the pre-cracks), the [method] options, the pre-cracks and the image
+    ghosts (``image`` (n,): the body particle a ghost mirrors, -1 otherwise; None without ghosts)."""
+
+    x: np.ndarray
+    dx: float
+    bonds: BondFamily
+    options: dict
+    cracks: list = field(default_factory=list)
+    image: np.ndarray | None = None
 
 
-@njit(inline="always", fastmath=_FASTMATH)
-def _bond(x, u, i, j):
-    """Deformed bond d = xi + eta (2 components), |xi|, |xi + eta| and the extension |xi + eta| - |xi|,
-    the latter as (2 xi.eta + eta.eta) / (|xi + eta| + |xi|): no cancellation for small strains."""
-    e0 = x[j, 0] - x[i, 0]
-    e1 = x[j, 1] - x[i, 1]
-    h0 = u[j, 0] - u[i, 0]
-    h1 = u[j, 1] - u[i, 1]
-    d0 = e0 + h0
-    d1 = e1 + h1
-    L = math.sqrt(e0 * e0 + e1 * e1)
-    r = math.sqrt(d0 * d0 + d1 * d1)
-    ext = (2.0 * (e0 * h0 + e1 * h1) + h0 * h0 + h1 * h1) / (r + L)
-    return d0, d1, L, r, ext
+class Breaking(Protocol):
+    """The fracture effect's flags as the kernels read them (``solvers.Fracture``): critical stretch
+    ``s0``, ``intact`` (nb,) uint8 (set to 0 for ever when a bond breaks), ``breakable`` (n,) uint8."""
+
+    s0: float
+    intact: np.ndarray
+    breakable: np.ndarray
 
 
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def pmb_forces(x, u, indptr, indices, coef, f, w):
-    """Force density f (n, 2) and strain energy density w (n,) of the PMB model (no breaking).
+@dataclass
+class ForceState:
+    """What a force evaluation reads besides x and u, and where it writes: CSR bonds (``indices``
+    int32 below 2^31 particles), the breaking flags (None: the kernels without a stretch test run),
+    the force density ``f`` (n, d), the energy density ``w`` (n,) and the model's work arrays."""
 
-    f_i = sum_b coef_b s_b (xi + eta) / |xi + eta|, w_i = 1/4 sum_b coef_b s_b^2 |xi| with
-    s = e / |xi| and the extension e from ``_bond``; |xi| is recomputed from the reference
-    positions x (n, 2) (no stored bond length: 12 bytes per bond with int32 ``indices``, the kernel
-    is memory-bound). u (n, 2); indptr (n + 1,), indices (nb,) int32 or int64, coef (nb,) float64.
+    indptr: np.ndarray
+    indices: np.ndarray
+    breaking: Breaking | None
+    f: np.ndarray
+    w: np.ndarray
+    work: dict[str, np.ndarray] = field(default_factory=dict)
+
+    @classmethod
+    def of(cls, bonds: BondFamily, dim: int, breaking: Breaking | None = None) -> ForceState:
+        n = bonds.n_particles
+        indices = bonds.indices.astype(np.int32) if n < 2**31 else bonds.indices
+        return cls(bonds.indptr, indices, breaking, np.zeros((n, dim)), np.zeros(n))
+
+    @property
+    def flags(self) -> tuple[np.ndarray, np.ndarray, float]:
+        """(intact, breakable, s0) for the kernels; placeholders without breaking."""
+        b = self.breaking
+        return (NO_FLAGS, NO_FLAGS, 0.0) if b is None else (b.intact, b.breakable, float(b.s0))
+
+
+# ---- the model interface and its registry -------------------------------------------------------
+class PDModel:
+    """A peridynamic material model: its parameters and every answer a solver needs from it.
+
+    Class attributes: ``name`` (the ``method.model`` value), ``label`` (for messages), ``description``
+    (the option's help), ``dimensions`` (1, 2, 3 it is implemented in), ``static_fracture`` (whether
+    its stiffness is a sum of independent bonds, so sequentially linear breaking applies).
+    ``params``: the model's arrays and constants by name (``params["model"]`` is the name).
     """
-    n = x.shape[0]
-    for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        wi = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            d0, d1, L, r, ext = _bond(x, u, i, indices[b])
-            c = coef[b] * ext / L
-            cs = c / r
-            fx += cs * d0
-            fy += cs * d1
-            wi += c * ext
-        f[i, 0] = fx
-        f[i, 1] = fy
-        w[i] = 0.25 * wi
+
+    name: ClassVar[str]
+    label: ClassVar[str]
+    description: ClassVar[str] = ""
+    dimensions: ClassVar[frozenset[int]] = frozenset({2, 3})
+    static_fracture: ClassVar[bool] = False
+
+    def __init__(self, params: dict[str, Any], note: str = ""):
+        self.params = params
+        self.note = note
+
+    # -- building --
+    @classmethod
+    def check(cls, material: PDMaterial) -> None:
+        """SceneError when the model cannot represent ``material`` (its dimension here; subclasses add)."""
+        if material.dim not in cls.dimensions:
+            others = [f'"{name}"' for name, m in available_models().items() if material.dim in m.dimensions]
+            dims = " and ".join(f"{d}D" for d in sorted(cls.dimensions))
+            raise SceneError("method.model", cls.name, f"{' | '.join(others)} for {material.dim}D problems "
+                             f"({cls.label} is implemented in {dims})", f"is not available in {material.dim}D")
+
+    @classmethod
+    def build(cls, material: PDMaterial, lattice: Lattice) -> PDModel:
+        """The model with its parameters for this material and lattice."""
+        raise NotImplementedError
+
+    # -- nonlinear forces --
+    def new_state(self, bonds: BondFamily, dim: int, breaking: Breaking | None = None) -> ForceState:
+        """Work arrays of ``forces`` for kernel dimension ``dim`` (2 or 3)."""
+        return ForceState.of(bonds, dim, breaking)
+
+    def forces(self, x: np.ndarray, u: np.ndarray, state: ForceState) -> tuple[np.ndarray, np.ndarray]:
+        """Force density f (n, d) and strain energy density w (n,) at displacement u (n, d), d = 2 | 3
+        (x, u C-contiguous); with ``state.breaking`` bonds past s0 break first. Returns state.f, state.w."""
+        raise NotImplementedError
+
+    def fields(self, state: ForceState) -> dict[str, np.ndarray]:
+        """Output fields (n,) of the last ``forces`` evaluation (LPS: the dilatation)."""
+        return {}
+
+    # -- linearised --
+    def stiffness(self, x: np.ndarray, bonds: BondFamily, volume: np.ndarray,
+                  intact: np.ndarray | None = None) -> sp.csr_matrix:
+        """Linearised stiffness K (n dim, n dim), forces V_i f_i = -K u for small u; ``intact``: mask
+        (nb,) of the bonds still there (default all)."""
+        raise NotImplementedError
+
+    def linear_fields(self, x: np.ndarray, bonds: BondFamily, u: np.ndarray) -> dict[str, np.ndarray]:
+        """Output fields (n,) of a static (linearised) solution u (n, ncomp)."""
+        return {}
+
+    def bond_stiffness(self, bonds: BondFamily, volume: np.ndarray) -> np.ndarray | None:
+        """k_b (nb,) with K = sum over undirected bonds k_b e_b e_b^T, or None when the stiffness is not a
+        sum of independent bonds (state-based models: no sequentially linear breaking)."""
+        return None
+
+    # -- time step and breaking --
+    def critical_dt(self, x: np.ndarray, bonds: BondFamily, volume: np.ndarray, mass: np.ndarray,
+                    ncomp: int) -> float:
+        """2 / omega_max with omega_max^2 the largest eigenvalue of M^-1 K (Lanczos, fixed start vector so
+        every run gets the same step; the Gershgorin bound if Lanczos does not converge)."""
+        K = self.stiffness(x, bonds, volume)
+        d = 1.0 / np.sqrt(np.repeat(mass, ncomp))
+        A = sp.diags(d) @ K @ sp.diags(d)
+        try:
+            v0 = np.cos(np.arange(A.shape[0]) * 0.7)
+            lam = float(spla.eigsh(A, k=1, which="LA", tol=1e-8, v0=v0, return_eigenvectors=False)[0])
+        except spla.ArpackNoConvergence:
+            lam = float(np.max(np.abs(A).sum(axis=1)))
+        return 2.0 / np.sqrt(lam)
+
+    def step_bound(self, bonds: BondFamily, rho: float) -> tuple[str, float] | None:
+        """A closed-form stable-step bound of the model (name, value), noted next to ``critical_dt``."""
+        return None
+
+    def critical_stretch(self, material: PDMaterial, G0: float) -> float:
+        """s0 from the fracture energy G0 (the bond-based relation of ``PDMaterial.critical_stretch``)."""
+        return material.critical_stretch(G0)
 
 
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def pmb_forces_breaking(x, u, indptr, indices, coef, f, w, intact, breakable, s0):
-    """As ``pmb_forces``, and every intact bond with s > s0 (both ends breakable) breaks for ever
-    (intact (nb,) uint8 set to 0, never back; breakable (n,) uint8). Branch-free: a bond's
-    contribution is multiplied by its flag after the stretch test."""
-    n = x.shape[0]
-    for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        wi = 0.0
-        bi = breakable[i]
-        for b in range(indptr[i], indptr[i + 1]):
-            j = indices[b]
-            d0, d1, L, r, ext = _bond(x, u, i, j)
-            keep = intact[b]
-            if keep and ext > s0 * L and bi and breakable[j]:
-                keep = 0
-                intact[b] = 0
-            c = keep * coef[b] * ext / L
-            cs = c / r
-            fx += cs * d0
-            fy += cs * d1
-            wi += c * ext
-        f[i, 0] = fx
-        f[i, 1] = fy
-        w[i] = 0.25 * wi
+_MODELS: dict[str, type[PDModel]] = {}
+#: modules of the models that ship with meshverify (each registers its class on import)
+_BUILTIN = ("meshverify.pd.pmb", "meshverify.pd.lps")
 
 
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def lps_dilatation(x, u, indptr, indices, wvol, inv_m, theta):
-    """theta_i = (2 / m_i) sum_j |xi| e_ij w_ij, shape (n,) (no breaking)."""
-    n = x.shape[0]
-    for i in prange(n):
-        acc = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            d0, d1, L, r, e = _bond(x, u, i, indices[b])
-            acc += L * e * wvol[b]
-        theta[i] = 2.0 * inv_m[i] * acc
+def register_model(cls: type[PDModel]) -> type[PDModel]:
+    """Make ``cls`` available as ``method.model = cls.name`` (usable as a class decorator)."""
+    _MODELS[cls.name] = cls
+    return cls
 
 
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def lps_dilatation_breaking(x, u, indptr, indices, wvol, inv_m, theta, intact, breakable, s0):
-    """theta of the intact bonds, after breaking every intact bond with s > s0 (both ends breakable)."""
-    n = x.shape[0]
-    for i in prange(n):
-        acc = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            if intact[b] == 0:
-                continue
-            j = indices[b]
-            d0, d1, L, r, e = _bond(x, u, i, j)
-            if e > s0 * L and breakable[i] and breakable[j]:
-                intact[b] = 0
-                continue
-            acc += L * e * wvol[b]
-        theta[i] = 2.0 * inv_m[i] * acc
+def available_models() -> dict[str, type[PDModel]]:
+    """Registered models by name: the built-ins in ``_BUILTIN`` order, then the others as registered."""
+    for module in _BUILTIN:
+        import_module(module)
+
+    def rank(name: str) -> int:
+        module = _MODELS[name].__module__
+        return _BUILTIN.index(module) if module in _BUILTIN else len(_BUILTIN)
+
+    return {name: _MODELS[name] for name in sorted(_MODELS, key=rank)}
 
 
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def lps_forces(x, u, indptr, indices, wvol, A, B, theta, intact, use_intact, f, w):
-    """f_i = sum_j (t_ij + t_ji) M_ij w_ij with t_ij = A_i theta_i |xi| + B_i (e - theta_i |xi| / 2),
-    and W_i = k'/2 theta_i^2 + B_i/2 sum_j w_ij (e^d)^2 (k'/2 theta^2 = A_i m_i theta^2 / 4 is added by
-    the caller). ``use_intact``: skip bonds with intact == 0."""
-    n = x.shape[0]
-    for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        wd = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            if use_intact and intact[b] == 0:
-                continue
-            j = indices[b]
-            d0, d1, L, r, e = _bond(x, u, i, j)
-            edi = e - 0.5 * theta[i] * L
-            edj = e - 0.5 * theta[j] * L
-            t = A[i] * theta[i] * L + B[i] * edi + A[j] * theta[j] * L + B[j] * edj
-            c = t * wvol[b] / r
-            fx += c * d0
-            fy += c * d1
-            wd += wvol[b] * edi * edi
-        f[i, 0] = fx
-        f[i, 1] = fy
-        w[i] = 0.5 * B[i] * wd
+def get_model(name: str) -> type[PDModel]:
+    models = available_models()
+    if name not in models:
+        raise SceneError("method.model", name, sorted(models), "is an unknown peridynamic model")
+    return models[name]
 
 
-# ---- 3D kernels (x, u, f: (n, 3)) -------------------------------------------------------------------
-@njit(inline="always", fastmath=_FASTMATH)
-def _bond3(x, u, i, j):
-    """3D ``_bond``: deformed bond d = xi + eta (3 components), |xi|, |xi + eta|, extension."""
-    e0 = x[j, 0] - x[i, 0]
-    e1 = x[j, 1] - x[i, 1]
-    e2 = x[j, 2] - x[i, 2]
-    h0 = u[j, 0] - u[i, 0]
-    h1 = u[j, 1] - u[i, 1]
-    h2 = u[j, 2] - u[i, 2]
-    d0 = e0 + h0
-    d1 = e1 + h1
-    d2 = e2 + h2
-    L = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
-    r = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-    ext = (2.0 * (e0 * h0 + e1 * h1 + e2 * h2) + h0 * h0 + h1 * h1 + h2 * h2) / (r + L)
-    return d0, d1, d2, L, r, ext
-
-
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def pmb_forces_3d(x, u, indptr, indices, coef, f, w):
-    """3D ``pmb_forces``: f_i = sum_b coef_b s_b (xi + eta)/|xi + eta| (n, 3), w_i = 1/4 sum_b coef_b s_b^2 |xi|."""
-    n = x.shape[0]
-    for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        wi = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            d0, d1, d2, L, r, ext = _bond3(x, u, i, indices[b])
-            c = coef[b] * ext / L
-            cs = c / r
-            fx += cs * d0
-            fy += cs * d1
-            fz += cs * d2
-            wi += c * ext
-        f[i, 0] = fx
-        f[i, 1] = fy
-        f[i, 2] = fz
-        w[i] = 0.25 * wi
-
-
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def pmb_forces_breaking_3d(x, u, indptr, indices, coef, f, w, intact, breakable, s0):
-    """3D ``pmb_forces_breaking``: bonds with s > s0 (both ends breakable) break for ever."""
-    n = x.shape[0]
-    for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        wi = 0.0
-        bi = breakable[i]
-        for b in range(indptr[i], indptr[i + 1]):
-            j = indices[b]
-            d0, d1, d2, L, r, ext = _bond3(x, u, i, j)
-            keep = intact[b]
-            if keep and ext > s0 * L and bi and breakable[j]:
-                keep = 0
-                intact[b] = 0
-            c = keep * coef[b] * ext / L
-            cs = c / r
-            fx += cs * d0
-            fy += cs * d1
-            fz += cs * d2
-            wi += c * ext
-        f[i, 0] = fx
-        f[i, 1] = fy
-        f[i, 2] = fz
-        w[i] = 0.25 * wi
-
-
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def lps_dilatation_3d(x, u, indptr, indices, wvol, inv_m, theta):
-    """theta_i = (3 / m_i) sum_j |xi| e_ij w_ij, shape (n,) (no breaking)."""
-    n = x.shape[0]
-    for i in prange(n):
-        acc = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            d0, d1, d2, L, r, e = _bond3(x, u, i, indices[b])
-            acc += L * e * wvol[b]
-        theta[i] = 3.0 * inv_m[i] * acc
-
-
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def lps_dilatation_breaking_3d(x, u, indptr, indices, wvol, inv_m, theta, intact, breakable, s0):
-    """3D theta of the intact bonds, after breaking every intact bond with s > s0 (both ends breakable)."""
-    n = x.shape[0]
-    for i in prange(n):
-        acc = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            if intact[b] == 0:
-                continue
-            j = indices[b]
-            d0, d1, d2, L, r, e = _bond3(x, u, i, j)
-            if e > s0 * L and breakable[i] and breakable[j]:
-                intact[b] = 0
-                continue
-            acc += L * e * wvol[b]
-        theta[i] = 3.0 * inv_m[i] * acc
-
-
-@njit(parallel=True, cache=True, fastmath=_FASTMATH)
-def lps_forces_3d(x, u, indptr, indices, wvol, A, B, theta, intact, use_intact, f, w):
-    """3D ``lps_forces``: t_ij = A_i theta_i |xi| + B_i (e - theta_i |xi| / 3), f (n, 3), and the
-    deviatoric energy B_i/2 sum_j w_ij (e^d)^2 in w (the caller adds K/2 theta^2)."""
-    n = x.shape[0]
-    third = 1.0 / 3.0
-    for i in prange(n):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        wd = 0.0
-        for b in range(indptr[i], indptr[i + 1]):
-            if use_intact and intact[b] == 0:
-                continue
-            j = indices[b]
-            d0, d1, d2, L, r, e = _bond3(x, u, i, j)
-            edi = e - third * theta[i] * L
-            edj = e - third * theta[j] * L
-            t = A[i] * theta[i] * L + B[i] * edi + A[j] * theta[j] * L + B[j] * edj
-            c = t * wvol[b] / r
-            fx += c * d0
-            fy += c * d1
-            fz += c * d2
-            wd += wvol[b] * edi * edi
-        f[i, 0] = fx
-        f[i, 1] = fy
-        f[i, 2] = fz
-        w[i] = 0.5 * B[i] * wd
+def model_of(params: dict[str, Any]) -> PDModel:
+    """The model object whose ``params`` these are (``params["model"]`` names its class)."""
+    return get_model(params["model"])(params)
 
 
 # ---- linear operators --------------------------------------------------------------------------
-def extension_operator(x: np.ndarray, bonds: BondFamily) -> sp.csr_matrix:
+def extension_operator(x: np.ndarray, bonds: BondFamily, intact: np.ndarray | None = None) -> sp.csr_matrix:
     """E (nb, n dim): linearised extension e_b = n_b . (u_j - u_i) of every directed bond, dofs
-    interleaved (dof = particle * dim + component)."""
+    interleaved (dof = particle * dim + component); rows of broken bonds (``intact`` == 0) zero."""
     n, dim = x.shape
     i, j = bonds.owner, bonds.indices
     nvec = bonds.direction(x)
     rows = np.repeat(np.arange(bonds.n_bonds), 2 * dim)
     cols = np.column_stack([j[:, None] * dim + np.arange(dim), i[:, None] * dim + np.arange(dim)]).ravel()
     vals = np.column_stack([nvec, -nvec]).ravel()
-    return sp.csr_matrix((vals, (rows, cols)), shape=(bonds.n_bonds, n * dim))
+    E = sp.csr_matrix((vals, (rows, cols)), shape=(bonds.n_bonds, n * dim))
+    return E if intact is None else sp.diags(np.asarray(intact, float)) @ E
 
 
 def stiffness_matrix(x: np.ndarray, bonds: BondFamily, params: dict, volume: np.ndarray,
                      intact: np.ndarray | None = None) -> sp.csr_matrix:
-    """Linearised PD stiffness K (n dim, n dim), forces V_i f_i = -K u for small u.
-
-    Bond-based: K = 1/2 E^T diag(V_i c_b / |xi|) E (c_b = c G beta V_j per directed bond).
-    LPS: Theta = P E with P[i, b] = d |xi_b| w_b / m_i, D = E - diag(|xi| / d) R Theta (R picks the
-    owner of each bond; d = 2 in 2D, 3 in 3D), K = Theta^T diag(V k') Theta + D^T diag(V_i alpha_i w_b) D.
-    ``intact``: mask (nb,) of the bonds still there (default all).
-    """
-    E = extension_operator(x, bonds)
-    if intact is not None:
-        E = sp.diags(np.asarray(intact, float)) @ E
-    owner = bonds.owner
-    if params["model"] == "bond":
-        k = 0.5 * volume[owner] * params["coef"] / bonds.length
-        return sp.csr_matrix(E.T @ sp.diags(k) @ E)
-    n = len(x)
-    dil = 3.0 if x.shape[1] == 3 else 2.0
-    w = params["wvol"] if intact is None else params["wvol"] * intact
-    P = sp.csr_matrix((dil * bonds.length * w * params["inv_m"][owner], (owner, np.arange(bonds.n_bonds))),
-                      shape=(n, bonds.n_bonds))
-    Theta = P @ E
-    if x.shape[1] == 3 and intact is None:
-        # R^T diag(W |xi| / d) E = diag(V alpha m / d^2) Theta (W = V_i alpha_i w_b), so that
-        # D^T W D = E^T W E - Theta^T diag(V alpha m / d^2) Theta: no (nb, n dim) product with the family
-        # of every bond's owner (about 100 nnz per bond row in 3D)
-        Wd = volume[owner] * params["B"][owner] * w
-        corr = volume * params["B"] / (params["inv_m"] * dil * dil)
-        Kb = Theta.T @ sp.diags(volume * params["bulk"] - corr) @ Theta
-        return sp.csr_matrix(E.T @ sp.diags(Wd) @ E + Kb)
-    R = sp.csr_matrix((np.ones(bonds.n_bonds), (np.arange(bonds.n_bonds), owner)), shape=(bonds.n_bonds, n))
-    D = E - sp.diags(bonds.length / dil) @ (R @ Theta)
-    Kb = Theta.T @ sp.diags(volume * params["bulk"]) @ Theta
-    Kd = D.T @ sp.diags(volume[owner] * params["B"][owner] * w) @ D
-    return sp.csr_matrix(Kb + Kd)
+    """Linearised PD stiffness K (n dim, n dim) of the model whose parameters are ``params``
+    (``PDSystem.params``): the function form of ``PDModel.stiffness``."""
+    return model_of(params).stiffness(x, bonds, volume, intact)
 
 
 def interior_stencil(dx: float, delta: float, volume_correction: str = "exact", dim: int = 2) -> dict[str, float]:
@@ -507,3 +386,35 @@ def interior_stencil(dx: float, delta: float, volume_correction: str = "exact", 
             "isotropic": float(np.sum(r * w)),
             "dev_a": float(np.sum(r * r * (nx * nx - ny * ny) ** 2 * w)),
             "dev_b": float(np.sum(r * r * (2 * nx * ny) ** 2 * w))}
+
+
+# ---- function forms of the compiled loops, any dimension (x.shape[1] = 2 or 3) --------------------
+def pmb_forces(x, u, indptr, indices, coef, f, w) -> None:
+    """PMB force density f (n, d) and energy density w (n,), no breaking (``compiled.pmb_kernel``)."""
+    pmb_kernel(x.shape[1], False)(x, u, indptr, indices, coef, f, w, NO_FLAGS, NO_FLAGS, 0.0)
+
+
+def pmb_forces_breaking(x, u, indptr, indices, coef, f, w, intact, breakable, s0) -> None:
+    """As ``pmb_forces``, after breaking every intact bond with s > s0 (both ends breakable)."""
+    pmb_kernel(x.shape[1], True)(x, u, indptr, indices, coef, f, w, intact, breakable, s0)
+
+
+#: the former name of the 3D PMB kernel (``pmb_forces`` takes any dimension)
+pmb_forces_3d = pmb_forces
+
+
+def lps_dilatation(x, u, indptr, indices, wvol, inv_m, theta) -> None:
+    """LPS dilatation theta (n,), no breaking (``compiled.lps_dilatation_kernel``)."""
+    lps_dilatation_kernel(x.shape[1], False)(x, u, indptr, indices, wvol, inv_m, theta, NO_FLAGS, NO_FLAGS, 0.0)
+
+
+def lps_dilatation_breaking(x, u, indptr, indices, wvol, inv_m, theta, intact, breakable, s0) -> None:
+    """theta of the intact bonds, after breaking every intact bond with s > s0 (both ends breakable)."""
+    lps_dilatation_kernel(x.shape[1], True)(x, u, indptr, indices, wvol, inv_m, theta, intact, breakable, s0)
+
+
+def lps_forces(x, u, indptr, indices, wvol, A, B, theta, f, w, intact=None) -> None:
+    """LPS force density f (n, d) and deviatoric energy density w (n,) (``compiled.lps_force_kernel``);
+    ``intact`` (nb,) uint8: skip the broken bonds."""
+    lps_force_kernel(x.shape[1], intact is not None)(x, u, indptr, indices, wvol, A, B, theta,
+                                                     NO_FLAGS if intact is None else intact, f, w)

@@ -13,7 +13,11 @@ Boundary conditions (Madenci & Oterkus 2014, 4.4; Peridigm's fictitious layers):
   inside the body would cost -delta / (2L) against F L / (E A));
 - a traction-free part has no layer (the surface correction handles it).
 
-Static: K_ff u_f = f_f - K_fp g_p with the linearised stiffness (``models.stiffness_matrix``),
+The material model (``system.model``, a ``models.PDModel``: bond-based PMB or LPS, any dimension)
+answers every model question: nonlinear forces, linearised stiffness, stable step, critical stretch,
+output fields; nothing here branches on the model or the dimension.
+
+Static: K_ff u_f = f_f - K_fp g_p with the linearised stiffness (``PDModel.stiffness``),
 solved directly; a problem without Dirichlet parts is solved with three Lagrange multipliers
 (zero mean translation and rotation; one in 1D). Explicit: the shared velocity Verlet integrator
 (``meshverify.dynamics``) with the nonlinear PMB / LPS forces, the stable step
@@ -42,22 +46,13 @@ from ..dynamics import Constraint, Forces
 from ..errors import SolveError
 from ..geometry import Segment
 from ..particles import ParticleSet, make_particles
-from .bonds import BondFamily, build_bonds, surface_factors
-from .models import (
-    PDMaterial,
-    interior_stencil,
-    lps_dilatation,
-    lps_dilatation_3d,
-    lps_dilatation_breaking,
-    lps_dilatation_breaking_3d,
-    lps_forces,
-    lps_forces_3d,
-    pmb_forces,
-    pmb_forces_3d,
-    pmb_forces_breaking,
-    pmb_forces_breaking_3d,
-    stiffness_matrix,
-)
+from .bonds import BondFamily, build_bonds
+from .models import Lattice, PDMaterial, PDModel, available_models, get_model
+
+# re-exported (explicit ``as``): the breaking loops' function forms stay reachable here; the models call
+# the compiled variants themselves, and only a state with the fracture effect's flags selects them
+from .models import lps_dilatation_breaking as lps_dilatation_breaking
+from .models import pmb_forces_breaking as pmb_forces_breaking
 
 __all__ = ["PDSystem", "build_system", "static_solve", "adr_solve", "ADRResult", "ExplicitPD", "Fracture",
            "sequential_fracture", "nonlocal_gradient"]
@@ -65,14 +60,14 @@ __all__ = ["PDSystem", "build_system", "static_solve", "adr_solve", "ADRResult",
 
 @dataclass
 class PDSystem:
-    """Everything a PD solve needs: particles (all, body and layers), bonds, model parameters,
-    prescribed components and loads. Shapes: ``x`` (n, dim); ``prescribed`` (n, ncomp) bool with
-    values ``g`` (n, ncomp); ``body_force`` (n, ncomp) per unit volume; ``volume`` (n,) physical."""
+    """Everything a PD solve needs: particles (all, body and layers), bonds, the material model with
+    its parameters, prescribed components and loads. Shapes: ``x`` (n, dim); ``prescribed`` (n, ncomp)
+    bool with values ``g`` (n, ncomp); ``body_force`` (n, ncomp) per unit volume; ``volume`` (n,) physical."""
 
     particles: ParticleSet
     bonds: BondFamily
     material: PDMaterial
-    params: dict
+    model: PDModel
     volume: np.ndarray
     prescribed: np.ndarray
     g: np.ndarray
@@ -88,6 +83,11 @@ class PDSystem:
     @property
     def x(self) -> np.ndarray:
         return self.particles.x
+
+    @property
+    def params(self) -> dict:
+        """The model's parameters by name (``params["model"]`` is its name)."""
+        return self.model.params
 
     @property
     def dim(self) -> int:
@@ -151,7 +151,9 @@ def build_system(problem, spacing: float, opts: dict, dynamic: bool = False, pha
         particles, image, image_sign, image_shift = _add_images(particles, dirichlet, domain, ncomp, delta, notes)
     x = particles.x
     n, dim = x.shape
-    mat = PDMaterial.checked(opts["model"], dim, delta, problem.material, float(problem.params.get("A", 1.0)))
+    model_class = get_model(opts["model"])
+    mat = PDMaterial.of(dim, delta, problem.material, float(problem.params.get("A", 1.0)))
+    model_class.check(mat)
     cracks = problem.precracks() if hasattr(problem, "precracks") else []
     with phase("neighbors"):
         bonds = build_bonds(x, dx, delta, opts["volume_correction"], cracks)
@@ -191,51 +193,10 @@ def build_system(problem, spacing: float, opts: dict, dynamic: bool = False, pha
                 notes.append(f"load layer on curved part {bc.part!r}: depth averaged over its length")
         t = np.asarray(bc.value(pts, normal), float).reshape(int(mask.sum()), ncomp)
         body_force[mask] += t / depth
-    vol_b = bonds.volume * mat.cell_factor  # physical beta_ij V_j
     volume = np.full(n, dx**dim * mat.cell_factor)
-    i_own = bonds.owner
-    if mat.model == "bond":
-        c = mat.micromodulus
-        G = np.ones(bonds.n_bonds)
-        if opts["surface_correction"] == "energy":
-            # factors of the family before the pre-cracks cut it: a crack face is a broken surface,
-            # not an outer boundary (as for a crack grown by breaking bonds)
-            whole = build_bonds(x, dx, delta, opts["volume_correction"]) if cracks else bonds
-            w_own, w_vol, w_n = whole.owner, whole.volume * mat.cell_factor, whole.direction(x)
-
-            def energy(k):
-                return 0.25 * np.bincount(w_own, c * w_vol * w_n[:, k] ** 4 * whole.length, minlength=n)
-
-            G = surface_factors(x, whole, energy, 0.5 * mat.c11, image)
-            if cracks:
-                key_w = w_own * n + whole.indices
-                G = G[np.searchsorted(key_w, i_own * n + bonds.indices)]
-        params = {"model": "bond", "coef": c * G * vol_b, "c": c}
-        notes.append(f"bond-based PMB, c = {c:.6g}, surface factors G in [{G.min():.4f}, {G.max():.4f}]")
-    elif dim == 3:
-        st = interior_stencil(dx, delta, opts["volume_correction"], dim=3)
-        # 3D: alpha = 15 mu / m * a_fix with alpha/2 dev_a = 2 mu for diag(1, -1, 0), a_fix = 4 m / (15 dev_a)
-        a_fix = 4.0 * st["m"] / (15.0 * st["dev_a"])
-        wvol = vol_b.copy()
-        m = np.bincount(i_own, bonds.length**2 * wvol, minlength=n)
-        inv_m = 1.0 / m
-        K = mat.bulk3d
-        params = {"model": "lps", "wvol": wvol, "inv_m": inv_m, "bulk": np.full(n, K),
-                  "A": 3.0 * K * inv_m, "B": 15.0 * mat.mu * inv_m * a_fix}
-        notes.append(f"LPS 3D, K = {K:.6g}, mu = {mat.mu:.6g}, alpha rescaled by {a_fix:.5f} "
-                     "(the interior stencil reproduces mu for deviatoric strains along the lattice axes)")
-    else:
-        st = interior_stencil(dx, delta, opts["volume_correction"])
-        # deviatoric energy of the lattice-axis mode diag(1, -1) equal to the continuum's: alpha/2 dev_a = 2 mu
-        a_fix = 0.5 * st["m"] / st["dev_a"]
-        wvol = vol_b.copy()
-        m = np.bincount(i_own, bonds.length**2 * wvol, minlength=n)
-        inv_m = 1.0 / m
-        params = {"model": "lps", "wvol": wvol, "inv_m": inv_m, "bulk": np.full(n, mat.bulk2d),
-                  "A": 2.0 * mat.bulk2d * inv_m, "B": 8.0 * mat.mu * inv_m * a_fix}
-        notes.append(f"LPS, k' = {mat.bulk2d:.6g}, mu = {mat.mu:.6g}, alpha rescaled by {a_fix:.5f} "
-                     "(the interior stencil reproduces mu for deviatoric strains along the lattice axes)")
-    return PDSystem(particles, bonds, mat, params, volume, prescribed, g, body_force, velocity_parts, notes,
+    model = model_class.build(mat, Lattice(x, dx, bonds, opts, cracks, image))
+    notes.append(model.note)
+    return PDSystem(particles, bonds, mat, model, volume, prescribed, g, body_force, velocity_parts, notes,
                     image, image_sign, image_shift)
 
 
@@ -411,7 +372,7 @@ def _static_parts(system: PDSystem, K: sp.csr_matrix):
 
 def static_solve(system: PDSystem, intact: np.ndarray | None = None) -> tuple[np.ndarray, sp.csr_matrix]:
     """Displacements (n, ncomp) of all particles and the stiffness used."""
-    K = stiffness_matrix(system.x, system.bonds, system.params, system.volume, intact)
+    K = system.model.stiffness(system.x, system.bonds, system.volume, intact)
     op, T, g0, dofs, rhs = _static_parts(system, K)
     u = T @ op.solve(rhs) + g0
     return u.reshape(-1, system.prescribed.shape[1]), K
@@ -449,7 +410,7 @@ def adr_solve(system: PDSystem, tol: float = 1e-8, max_iter: int = 200_000) -> A
         raise SolveError("adaptive dynamic relaxation needs a Dirichlet part (a free body has rigid modes); "
                          "use method.solver = 'direct'")
     ncomp = system.prescribed.shape[1]
-    K = stiffness_matrix(system.x, system.bonds, system.params, system.volume)
+    K = system.model.stiffness(system.x, system.bonds, system.volume)
     T, g0, dofs = reduction(system)
     A = sp.csr_matrix(K @ T)[dofs]
     lam = 0.25 * np.asarray(abs(A).sum(axis=1)).ravel()
@@ -527,7 +488,8 @@ class Fracture:
 
     @classmethod
     def of(cls, system: PDSystem, params: dict) -> Fracture:
-        s0 = params["s0"] if params.get("s0") is not None else system.material.critical_stretch(params["G0"])
+        s0 = params["s0"] if params.get("s0") is not None else \
+            system.model.critical_stretch(system.material, params["G0"])
         return cls(float(s0), np.ones(system.bonds.n_bonds, np.uint8), system.breakable(),
                    system.bonds.counts().astype(float))
 
@@ -539,102 +501,40 @@ class Fracture:
 
 
 class ExplicitPD:
-    """The PD model for ``meshverify.dynamics.integrate``: masses (n,), nonlinear forces, stable step."""
+    """The PD model for ``meshverify.dynamics.integrate``: masses (n,), nonlinear forces, stable step.
+    The 1D bar runs the 2D kernels (x, u padded with y = 0); 2D and 3D run their own."""
 
     def __init__(self, system: PDSystem, fracture: Fracture | None = None):
         self.system = system
         self.fracture = fracture
-        s = system
-        self.x2 = s.padded(s.x)
-        b = s.bonds
-        self.indptr = b.indptr
-        self.indices = b.indices.astype(np.int32) if len(s.x) < 2**31 else b.indices
-        self.length = b.length
-        self.mass = s.material.rho * s.volume
-        self.external = s.body_force * s.volume[:, None]
-        self._f = np.zeros((len(s.x), 3 if s.dim == 3 else 2))
-        self._w = np.zeros(len(s.x))
-        self._theta = np.zeros(len(s.x))
+        self.model = system.model
+        self.x2 = system.padded(system.x)
+        self.state = self.model.new_state(system.bonds, self.x2.shape[1], fracture)
+        self.mass = system.material.rho * system.volume
+        self.external = system.body_force * system.volume[:, None]
         self._dt_crit: float | None = None
 
     def forces(self, u: np.ndarray, v: np.ndarray, t: float, dt: float) -> Forces:
-        s, p = self.system, self.system.params
-        u2 = s.padded(u)
-        if s.dim == 3:
-            self._forces_3d(u2)
-        elif p["model"] == "bond":
-            if self.fracture is None:
-                pmb_forces(self.x2, u2, self.indptr, self.indices, p["coef"], self._f, self._w)
-            else:
-                fr = self.fracture
-                pmb_forces_breaking(self.x2, u2, self.indptr, self.indices, p["coef"], self._f,
-                                    self._w, fr.intact, fr.breakable, fr.s0)
-        else:
-            if self.fracture is None:
-                lps_dilatation(self.x2, u2, self.indptr, self.indices, p["wvol"], p["inv_m"],
-                               self._theta)
-                intact, use = np.ones(1, np.uint8), False
-            else:
-                fr = self.fracture
-                lps_dilatation_breaking(self.x2, u2, self.indptr, self.indices, p["wvol"],
-                                        p["inv_m"], self._theta, fr.intact, fr.breakable, fr.s0)
-                intact, use = fr.intact, True
-            lps_forces(self.x2, u2, self.indptr, self.indices, p["wvol"], p["A"], p["B"],
-                       self._theta, intact, use, self._f, self._w)
-            self._w += 0.5 * p["bulk"] * self._theta**2
-        dim = s.dim
-        internal = s.volume[:, None] * self._f[:, :dim]
+        s = self.system
+        f, w = self.model.forces(self.x2, s.padded(u), self.state)
+        internal = s.volume[:, None] * f[:, :s.dim]
         return Forces(internal=internal, external=self.external if self.external.any() else None,
-                      strain_energy=float(np.dot(s.volume, self._w)))
+                      strain_energy=float(np.dot(s.volume, w)))
 
-    def _forces_3d(self, u3: np.ndarray) -> None:
-        """The 3D kernels (``models.*_3d``) into self._f (n, 3), self._w, self._theta."""
-        p, fr = self.system.params, self.fracture
-        if p["model"] == "bond":
-            if fr is None:
-                pmb_forces_3d(self.x2, u3, self.indptr, self.indices, p["coef"], self._f, self._w)
-            else:
-                pmb_forces_breaking_3d(self.x2, u3, self.indptr, self.indices, p["coef"], self._f, self._w,
-                                       fr.intact, fr.breakable, fr.s0)
-            return
-        if fr is None:
-            lps_dilatation_3d(self.x2, u3, self.indptr, self.indices, p["wvol"], p["inv_m"], self._theta)
-            intact, use = np.ones(1, np.uint8), False
-        else:
-            lps_dilatation_breaking_3d(self.x2, u3, self.indptr, self.indices, p["wvol"], p["inv_m"], self._theta,
-                                       fr.intact, fr.breakable, fr.s0)
-            intact, use = fr.intact, True
-        lps_forces_3d(self.x2, u3, self.indptr, self.indices, p["wvol"], p["A"], p["B"], self._theta, intact, use,
-                      self._f, self._w)
-        self._w += 0.5 * p["bulk"] * self._theta**2
-
-    @property
-    def dilatation(self) -> np.ndarray:
-        return self._theta.copy()
+    def fields(self) -> dict[str, np.ndarray]:
+        """The model's fields of the last force evaluation (LPS: ``dilatation``), (n,) each."""
+        return self.model.fields(self.state)
 
     def critical_dt(self) -> float:
-        """2 / omega_max with omega_max^2 the largest eigenvalue of M^-1 K (Lanczos)."""
+        """2 / omega_max with omega_max^2 the largest eigenvalue of M^-1 K (``PDModel.critical_dt``)."""
         if self._dt_crit is None:
             s = self.system
-            K = stiffness_matrix(s.x, s.bonds, s.params, s.volume)
-            ncomp = s.prescribed.shape[1]
-            d = 1.0 / np.sqrt(np.repeat(self.mass, ncomp))
-            A = sp.diags(d) @ K @ sp.diags(d)
-            try:
-                v0 = np.cos(np.arange(A.shape[0]) * 0.7)  # fixed start: the same step on every run
-                lam = float(spla.eigsh(A, k=1, which="LA", tol=1e-8, v0=v0, return_eigenvectors=False)[0])
-            except spla.ArpackNoConvergence:
-                lam = float(np.max(np.abs(A).sum(axis=1)))  # Gershgorin bound
-            self._dt_crit = 2.0 / np.sqrt(lam)
+            self._dt_crit = self.model.critical_dt(s.x, s.bonds, s.volume, self.mass, s.prescribed.shape[1])
         return self._dt_crit
 
-    def silling_askari_dt(self) -> float | None:
-        """sqrt(2 rho / max_i sum_j V_j c_ij / |xi|) of the bond-based model (None for LPS)."""
-        p = self.system.params
-        if p["model"] != "bond":
-            return None
-        k = np.bincount(self.system.bonds.owner, p["coef"] / self.length, minlength=len(self.mass))
-        return float(np.sqrt(2.0 * self.system.material.rho / k.max()))
+    def step_bound(self) -> tuple[str, float] | None:
+        """The model's closed-form step bound (bond-based: Silling & Askari 2005), or None."""
+        return self.model.step_bound(self.system.bonds, self.system.material.rho)
 
 
 def constraints_of(system: PDSystem, model: ExplicitPD) -> tuple[Constraint, ...]:
@@ -675,17 +575,20 @@ class FractureHistory:
 
 def sequential_fracture(system: PDSystem, fracture: Fracture, stop: Callable[[FractureHistory], bool],
                         max_events: int = 5000, tie: float = 1e-6) -> tuple[np.ndarray, FractureHistory]:
-    """Sequentially linear bond breaking (module docstring) of a bond-based static system.
+    """Sequentially linear bond breaking (module docstring) of a static system whose model is a sum of
+    independent bonds (``PDModel.bond_stiffness``; bond-based).
 
     Returns the displacements at the last load factor (n, ncomp) and the history. ``stop(history)``
     ends the run (e.g. when the broken zone reaches a given length); ``tie``: bonds whose load factor
     is within this relative distance of the smallest break in the same event (symmetric twins).
     """
-    if system.params["model"] != "bond":
-        raise SolveError("static fracture (sequentially linear bond breaking) is implemented for "
-                         "method.model = 'bond'; use effects.dynamics for LPS fracture")
     x, bonds, ncomp = system.x, system.bonds, system.prescribed.shape[1]
-    K = stiffness_matrix(x, bonds, system.params, system.volume)
+    k_bond = system.model.bond_stiffness(bonds, system.volume)  # K = sum_undirected k e e^T
+    if k_bond is None:
+        able = " | ".join(repr(name) for name, m in available_models().items() if m.static_fracture)
+        raise SolveError("static fracture (sequentially linear bond breaking) is implemented for "
+                         f"method.model = {able}; use effects.dynamics for {system.model.label} fracture")
+    K = system.model.stiffness(x, bonds, system.volume)
     op, T, g0, dofs, rhs = _static_parts(system, K)
     u0 = op.solve(rhs)
     dof_index = -np.ones(K.shape[0], np.int64)
@@ -699,7 +602,6 @@ def sequential_fracture(system: PDSystem, fracture: Fracture, stop: Callable[[Fr
     order = np.argsort(key)
     twin = order[np.searchsorted(key[order], twin_key)]
     nvec = bonds.direction(x)
-    k_bond = system.volume[i_all] * system.params["coef"] / bonds.length  # K = sum_undirected k e e^T
     mid = 0.5 * (x[i_all] + x[j_all])
 
     nf = len(dofs)
