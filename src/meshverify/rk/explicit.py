@@ -415,9 +415,12 @@ def spurious_mode_indicator(u: np.ndarray, S: sp.csr_matrix) -> float:
     return float(np.sqrt(np.sum(r * r)) / den) if den > 0 else 0.0
 
 
-def bar_nodes(R0: float, L0: float, n_r: int, n_z: int | None = None) -> NodeSet:
+def bar_nodes(R0: float, L0: float, n_r: int, n_z: int | None = None, jitter: float = 0.0,
+              seed: int = 0) -> NodeSet:
     """The (n_r + 1) x (n_z + 1) grid of the bar [0, R0] x [0, L0] (the FEM reference's mesh nodes;
-    n_z defaults to n_r round(L0 / R0)), spacing R0 / n_r, boundary parts tagged."""
+    n_z defaults to n_r round(L0 / R0)), spacing R0 / n_r, boundary parts tagged; ``jitter`` > 0
+    moves the interior nodes by a uniform random offset of at most jitter * spacing per
+    coordinate (seeded), as ``nodes.kind = "perturbed"``."""
     from ..nodes import tag_boundary
 
     n_z = int(n_z) if n_z is not None else int(n_r) * max(1, round(L0 / R0))
@@ -425,7 +428,14 @@ def bar_nodes(R0: float, L0: float, n_r: int, n_z: int | None = None) -> NodeSet
     R, Z = np.meshgrid(np.linspace(0.0, R0, n_r + 1), np.linspace(0.0, L0, n_z + 1), indexing="ij")
     points = np.column_stack([R.ravel(), Z.ravel()])
     h = R0 / n_r
-    return NodeSet(points, "grid", h, domain, tag_boundary(points, domain, 1e-9 * h))
+    tags = tag_boundary(points, domain, 1e-9 * h)
+    if jitter > 0:
+        inner = np.ones(len(points), bool)
+        for idx in tags.values():
+            inner[idx] = False
+        shift = np.random.default_rng(seed).uniform(-jitter * h, jitter * h, size=points.shape)
+        points[inner] += shift[inner]
+    return NodeSet(points, "perturbed" if jitter > 0 else "grid", h, domain, tags)
 
 
 def block_average(ops: RKOperators, nodes: NodeSet, values: np.ndarray, r_max: float, z_max: float) -> float:
@@ -463,14 +473,15 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
                   n_z: int | None = None, E: float = 117e9, nu: float = 0.35, rho: float = 8930.0,
                   plasticity: dict | None = None, contact: dict | None = None, t_end: float = 80e-6,
                   cfl: float = 0.9, dt: float | None = None, axisymmetric: bool = True, confined: bool = False,
-                  opts: dict | None = None, n_samples: int = 400, frames: int = 0) -> dict:
+                  opts: dict | None = None, n_samples: int = 400, frames: int = 0, jitter: float = 0.0,
+                  seed: int = 0) -> dict:
     """Explicit RKPM run of a bar (R, Z) in [0, R0] x [0, L0] moving at -v0 e_z onto the wall of
     ``contact`` (None: no wall), on the FEM reference's node grid (``bar_nodes``), with the
     integration of ``opts`` (DEFAULTS otherwise); the same arguments and the same returned dict as
     ``fem_reference.explicit.bar_impact``, plus ``nodes``, ``ops`` (RKOperators), ``x`` (n, 2) the
     deformed positions of the nodes X_I + u_h(X_I) (RK is not interpolating: u_h(X_I) = sum_J
     phi_J(X_I) d_J, not d_I), ``L_f``, ``R_f``, ``indicator`` (``spurious_mode_indicator``) and
-    ``node_steps_per_s``.
+    ``node_steps_per_s``. ``jitter``, ``seed``: perturbed interior nodes (``bar_nodes``).
 
     Essential and contact conditions act on the nodal coefficients, as in meshfree explicit codes:
     d_r = 0 for the nodes on the axis (and on R = R0 when ``confined``), and the wall's kinematic
@@ -481,7 +492,7 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
     from ..solid.wall import RigidWall
 
     t0 = time.perf_counter()
-    nodes = bar_nodes(R0, L0, n_r, n_z)
+    nodes = bar_nodes(R0, L0, n_r, n_z, jitter, seed)
     opts = _full_options(opts)
     ops = rk_operators(nodes.domain, nodes, opts, axisymmetric, E=E, nu=nu, rho=rho)
     pops = to_point_operators(ops)
@@ -537,10 +548,136 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
     }
 
 
+def _constraints(problem, nodes: NodeSet, axisymmetric: bool):
+    """Velocity conditions of the explicit run on the nodal coefficients (n, 2) masks; in
+    axisymmetry also d_r = 0 on the axis (symmetry). A non-zero traction is refused."""
+    from ..dynamics import Constraint
+    from ..errors import SceneError
+
+    X = nodes.points
+    out = []
+    for bc in problem.dynamic_conditions():
+        if bc.kind == "velocity":
+            mask = np.zeros(X.shape, bool)
+            comps = list(bc.components) if bc.components is not None else [0, 1]
+            mask[np.ix_(nodes.boundary[bc.part], comps)] = True
+            out.append(Constraint(mask, bc.value))
+        elif bc.kind == "neumann" and problem.has_traction(explicit=True):
+            raise SceneError("problem.name", problem.name, "problems with velocity and free boundaries",
+                             "has a traction boundary, which explicit RKPM does not apply yet")
+    if axisymmetric:
+        mask = np.zeros(X.shape, bool)
+        mask[:, 0] = X[:, 0] <= 1e-9 * nodes.spacing
+        out.append(Constraint(mask))
+    return tuple(out)
+
+
 def solve_explicit(ctx):
-    """Explicit RKPM run of ``ctx.scene`` (declared ``dynamics``); see ``_solve_explicit``."""
-    return _solve_explicit(ctx)
+    """Explicit RKPM run of ``ctx.scene`` (``effects.dynamics`` declared): ParticleSolution.
 
+    Operators (``rk_operators``, once, phase "shape") -> ``solid.explicit.TotalLagrangianSolid``
+    with the declared ``plasticity`` (J2) and ``contact`` (``solid.wall.RigidWall``) effects ->
+    ``dynamics.integrate`` (variable step cfl * critical_dt(), or the scene's fixed dt), phase
+    "solve" inside effect "dynamics"; the engine's own timers go to the plasticity and contact
+    effects. The problem says ``axisymmetric`` (default False), its initial velocity, conditions,
+    end time and probes. Values: u_h(X_I) = sum_J phi_J(X_I) d_J at the nodes (RK does not
+    interpolate); fields: velocity, coefficients (d_I), grad_u (RK derivatives at the nodes),
+    eps_p, stress (rr, zz, rz, thth / xx, yy, xy, zz; volume-weighted nodal averages of the point
+    values), von_mises, volume (V_I); info: the trajectory summary, energies (kinetic, elastic,
+    plastic, contact loss, initial kinetic), L_f, R_f, eps_p_block (0.2 R x 0.02 L corner block),
+    eps_p_max, spurious_mode_indicator, node_steps_per_s.
+    """
+    from ..dynamics import integrate, time_step
+    from ..errors import SceneError
+    from ..solid.explicit import TotalLagrangianSolid
+    from ..solid.wall import RigidWall
+    from ..solution import ParticleSolution
 
-def _solve_explicit(ctx):
-    raise NotImplementedError("explicit RKPM needs meshverify.solid.explicit (the shared engine)")
+    effects = ctx.declared_effects
+    problem, nodes = ctx.problem, ctx.nodes
+    opts = _full_options(ctx.options)
+    axisymmetric = bool(getattr(problem, "axisymmetric", False))
+    mat = problem.material
+    with ctx.phase("shape"):
+        ops = rk_operators(problem.domain, nodes, opts, axisymmetric, material=mat)
+        shape_fn = _shape_fn(opts, nodes)
+        X = nodes.points
+        S = shape_fn(X, False).matrix()
+    plasticity = effects.get("plasticity")
+    wall = RigidWall.from_params(effects["contact"]) if "contact" in effects else None
+    with ctx.phase("assemble"):
+        model = TotalLagrangianSolid(to_point_operators(ops), mat.E, mat.nu, mat.rho, plasticity=plasticity,
+                                     wall=wall, reference=X)
+        constraints = _constraints(problem, nodes, axisymmetric)
+    n = len(X)
+    u0 = np.zeros((n, 2))
+    v0 = np.asarray(problem.initial_velocity(X), float).reshape(n, 2)
+    dyn = effects["dynamics"]
+    t_end = dyn.get("t_end") or problem.t_end()
+    if t_end is None:
+        raise SceneError("effects.dynamics.t_end", None, "a positive end time",
+                         f"is required: problem {problem.name!r} has no natural end time")
+    probes = {"elastic": lambda u, v, t: model.elastic_energy(),
+              "plastic": lambda u, v, t: model.plastic_dissipation}
+    for name, spec in problem.probes().items():
+        if callable(spec):
+            probes[name] = lambda u, v, t, f=spec: float(f(X, S @ u, S @ v))
+        elif isinstance(spec, tuple):
+            point, comp = spec
+            k = int(np.argmin(np.linalg.norm(X - np.asarray(point, float)[None, :2], axis=1)))
+            probes[name] = lambda u, v, t, k=k, c=comp: (S[k] @ u[:, c]).item()
+    if wall is not None:
+        probes["impulse"] = lambda u, v, t: wall.impulse
+    cfl = dyn.get("cfl", 0.5)
+    with ctx.phase("solve"), ctx.effect("dynamics"):
+        t0 = time.perf_counter()
+        if dyn.get("dt"):
+            dt = time_step(model.critical_dt(), cfl, dyn.get("dt"))
+            traj = integrate(model, u0, v0, dt, t_end, constraints=constraints, probes=probes,
+                             frames=ctx.scene.outputs.frames)
+        else:
+            traj = integrate(model, u0, v0, math.inf, t_end, constraints=constraints, probes=probes,
+                             frames=ctx.scene.outputs.frames, adapt=cfl)
+        t_run = time.perf_counter() - t0
+    for name in ("plasticity", "contact"):
+        if name in effects:  # the engine's timers (inside the dynamics time)
+            ctx.effects_ran[name] = ctx.effects_ran.get(name, 0.0) + model.timings[name]
+    with ctx.phase("post"):
+        d, vd = traj.u, traj.v
+        u = S @ d
+        sh = shape_fn(X, True)
+        Dx, Dy = sh.gradient_matrices()
+        grad = np.stack([Dx @ d, Dy @ d], axis=2)
+        sig = model.sigma
+        comps = np.column_stack([sig[:, 0, 0], sig[:, 1, 1], sig[:, 0, 1], sig[:, 2, 2]])
+        stress = model.nodal_average(comps)
+        dev = sig - np.trace(sig, axis1=1, axis2=2)[:, None, None] / 3.0 * np.eye(3)[None]
+        vm = model.nodal_average(np.sqrt(1.5 * np.einsum("qij,qij->q", dev, dev)))
+        fields = {"velocity": S @ vd, "coefficients": d, "grad_u": grad, "eps_p": model.nodal_average(model.eps_p),
+                  "stress": stress, "von_mises": vm, "volume": ops.volumes}
+        h = traj.history
+        x = X + u
+        z_wall = wall.point[1] if wall is not None else float(np.min(X[:, 1]))
+        energy0 = float(0.5 * np.sum(model.mass[:, None] * v0 * v0))
+        R0 = float(np.max(X[:, 0])) - float(np.min(X[:, 0]))
+        L0 = float(np.max(X[:, 1])) - float(np.min(X[:, 1]))
+        info = dict(traj.summary())
+        info.update({
+            "integration": opts["integration"], "axisymmetric": axisymmetric, "stopped": traj.stopped,
+            "energies": {"initial_kinetic": energy0, "kinetic": float(h["kinetic"][-1]),
+                         "elastic": float(h["elastic"][-1]), "plastic": float(h["plastic"][-1]),
+                         "internal_work": float(h["strain"][-1]),
+                         "contact_loss": -float(h["constraint_work"][-1]) if "constraint_work" in h else 0.0},
+            "L_f": float(np.max(x[:, 1]) - z_wall), "R_f": float(np.max(x[:, 0])),
+            "eps_p_block": block_average(ops, nodes, model.eps_p, 0.2 * R0, 0.02 * L0),
+            "eps_p_max": float(np.max(model.eps_p)),
+            "spurious_mode_indicator": spurious_mode_indicator(d, S),
+            "node_steps_per_s": n * traj.steps / t_run if t_run > 0 else math.inf,
+            "operators": {k: v for k, v in ops.info.items() if isinstance(v, int | float | str)},
+        })
+        frames = [(t, {"u": S @ uu, "velocity": S @ vv}) for t, uu, vv in traj.frames]
+        ctx.notes.append(
+            f"explicit RKPM ({opts['integration']}{', axisymmetric' if axisymmetric else ''}): {traj.steps} steps, "
+            f"smallest dt {traj.dt:.4g} (stable step {traj.dt_critical:.4g}); energy balance drift "
+            f"{traj.energy_drift:.3g}; spurious-mode indicator {info['spurious_mode_indicator']:.3g}")
+    return ParticleSolution("rkpm", X, u, fields, {k: np.asarray(v) for k, v in h.items()}, frames, info)

@@ -1,0 +1,73 @@
+"""The Taylor bar with explicit RKPM (issue 14): copper, L0 = 32.4 mm, R0 = 3.2 mm, 227 m/s onto a
+frictionless rigid wall, J2 with linear hardening (0.4 GPa, 0.1 GPa), 80 us, axisymmetric, on the
+5 x 50 grid (6 x 51 nodes) of the FEM reference.
+
+Reference figures (issue 14, an independent axisymmetric mean-dilatation Q4 code): L_f 21.470 /
+21.466 / 21.462 mm at 5x50 / 10x100 / 20x200 (Richardson 21.46), R_f 7.226 / 7.318 / 7.353
+(Richardson about 7.37), block-averaged plastic strain 3.25 / 3.38 / 3.43, plastic dissipation
+99.49 % of 239.81 J at 20x200.
+
+Runs in about 40 s (five 5 x 50 runs of about 9000 steps each)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from meshverify.rk.explicit import bar_impact_rk
+
+PLASTIC = {"yield_stress": 0.4e9, "hardening": 0.1e9}
+WALL = {"point": [0.0, 0.0], "normal": [0.0, 1.0], "lift_off": True}
+L_REF, R_REF = 21.46e-3, 7.37e-3  # Richardson values of the reference (m)
+
+_RUNS: dict = {}
+
+
+def run(integration: str, jitter: float = 0.0, **opts):
+    key = (integration, jitter, tuple(sorted(opts.items())))
+    if key not in _RUNS:
+        _RUNS[key] = bar_impact_rk(n_r=5, plasticity=PLASTIC, contact=WALL, jitter=jitter, seed=1,
+                                   opts={"integration": integration, **opts})
+    return _RUNS[key]
+
+
+def test_scni_final_shape_and_energy():
+    """SCNI, 5 x 50: measured L_f 21.486 mm (+0.12 % of 21.46), R_f 7.331 mm (-0.5 % of 7.37; the
+    FEM reference itself has 7.226 at 5 x 50), block eps_p 2.91 (FEM 3.25 at this level; the value
+    at a corner converges slowly for both), plastic dissipation 98.4 %, contact loss 1.36 %, elastic
+    0.23 %, kinetic 0.04 %; energy balance (kinetic + internal work + contact loss = 1/2 m v0^2)
+    closed to 3e-5. Tolerances: the issue's 1 % / 3 % on L_f / R_f, 1 % on the balance."""
+    r = run("scni")
+    assert abs(r["L_f"] / L_REF - 1) < 0.01
+    assert abs(r["R_f"] / R_REF - 1) < 0.03
+    e, e0 = r["energies"], r["energy0"]
+    assert abs(e0 / 239.81 - 1) < 1e-3  # 1/2 m v0^2 with m = rho pi R0^2 L0 (nodal-volume mass)
+    assert abs((e["kinetic"] + e["work"] + e["contact_loss"]) / e0 - 1) < 0.01
+    assert e["plastic"] / e0 > 0.97 and e["kinetic"] / e0 < 0.01
+    assert 2.5 < r["eps_p_block"] < 3.5
+    assert r["trajectory"].energy_drift < 0.01
+
+
+def test_dni_final_shape():
+    """DNI, 5 x 50 regular grid: measured L_f 21.519 mm (+0.3 %), R_f 7.304 mm (-0.9 %)."""
+    r = run("dni")
+    assert abs(r["L_f"] / L_REF - 1) < 0.01
+    assert abs(r["R_f"] / R_REF - 1) < 0.03
+
+
+def test_spurious_mode_indicator_dni_against_scni():
+    """Spurious-mode indicator ||d - S d|| / ||d|| (S: the RK functions at the nodes).
+
+    On the regular 6 x 51 grid DNI is as smooth as SCNI here (measured 3.75e-3 against 4.77e-3;
+    10 x 100: 1.30e-3 against 1.82e-3): the symmetric impact on a symmetric grid does not excite
+    DNI's near-free checkerboard modes (whose stability ratio r_min is no lower than SCNI's, see
+    test_rk_explicit). On interior nodes perturbed by 0.2 h (seed 1) DNI's indicator is 1.78x SCNI's
+    (1.37e-2 against 7.72e-3), DNI's R_f drops by 0.9 % (7.242 mm) while SCNI's moves by 0.1 %
+    (7.340 mm). Asserted: the perturbed ratio > 1.4; the regular-grid ratio < 1.2 is a regression
+    guard on the measured figure (it says DNI is not worse there), not a law."""
+    regular = run("dni")["indicator"] / run("scni")["indicator"]
+    dni_p, scni_p = run("dni", 0.2), run("scni", 0.2)
+    assert dni_p["indicator"] > 1.4 * scni_p["indicator"]
+    assert regular < 1.2
+    assert abs(scni_p["R_f"] / run("scni")["R_f"] - 1) < 0.005
+    assert abs(scni_p["L_f"] / L_REF - 1) < 0.01
