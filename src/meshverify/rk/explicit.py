@@ -481,7 +481,8 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
     ``fem_reference.explicit.bar_impact``, plus ``nodes``, ``ops`` (RKOperators), ``x`` (n, 2) the
     deformed positions of the nodes X_I + u_h(X_I) (RK is not interpolating: u_h(X_I) = sum_J
     phi_J(X_I) d_J, not d_I), ``L_f``, ``R_f``, ``indicator`` (``spurious_mode_indicator``) and
-    ``node_steps_per_s``. ``jitter``, ``seed``: perturbed interior nodes (``bar_nodes``).
+    ``node_steps_per_s``; ``indicator_fit``: the project's indicator on u_h(X_I) (neighbour linear
+    fit, ``problems.taylor_bar``). ``jitter``, ``seed``: perturbed interior nodes (``bar_nodes``).
 
     Essential and contact conditions act on the nodal coefficients, as in meshfree explicit codes:
     d_r = 0 for the nodes on the axis (and on R = R0 when ``confined``), and the wall's kinematic
@@ -512,8 +513,8 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
     centre = int(np.argmin(X[:, 0] ** 2 + X[:, 1] ** 2))
     z_wall = wall.point[1] if wall is not None else 0.0
     probes = {
-        "elastic": lambda u, v, t: model.elastic_energy(),
-        "plastic": lambda u, v, t: model.plastic_dissipation,
+        "elastic_energy": lambda u, v, t: model.elastic_energy(),
+        "plastic_dissipation": lambda u, v, t: model.plastic_dissipation,
         "length": lambda u, v, t: float(np.max(X[:, 1] + S @ u[:, 1]) - z_wall),
         "radius": lambda u, v, t: float(np.max(X[:, 0] + S @ u[:, 0])),
         "top_vz": lambda u, v, t: (S[top] @ v[:, 1]).item(),
@@ -537,13 +538,14 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
         "sigma": model.sigma.copy(), "points": ops.points, "weights": ops.weights, "n_r": int(n_r),
         "n_z": len(np.unique(X[:, 1])) - 1, "timings": {"setup": setup, "integrate": t_int, **model.timings},
         "energy0": float(0.5 * np.sum(model.mass) * v0 * v0),
-        "energies": {"kinetic": float(h["kinetic"][-1]), "elastic": float(h["elastic"][-1]),
-                     "plastic": float(h["plastic"][-1]), "work": float(h["strain"][-1]),
+        "energies": {"kinetic": float(h["kinetic"][-1]), "elastic": float(h["elastic_energy"][-1]),
+                     "plastic": float(h["plastic_dissipation"][-1]), "work": float(h["strain"][-1]),
                      "contact_loss": -float(h["constraint_work"][-1]) if "constraint_work" in h else 0.0},
         "L_f": float(np.max(x[:, 1]) - z_wall), "R_f": float(np.max(x[:, 0])),
         "eps_p_block": block_average(ops, nodes, model.eps_p, 0.2 * R0, 0.02 * L0),
         "eps_p_max": float(np.max(model.eps_p)),
         "indicator": spurious_mode_indicator(traj.u, S),
+        "indicator_fit": _fit_indicator(X, S @ traj.u, nodes.spacing),
         "node_steps_per_s": n * traj.steps / t_int if t_int > 0 else math.inf,
     }
 
@@ -572,6 +574,16 @@ def _constraints(problem, nodes: NodeSet, axisymmetric: bool):
     return tuple(out)
 
 
+def _fit_indicator(X: np.ndarray, u: np.ndarray, spacing: float) -> float:
+    """The project's spurious-mode indicator (linear least-squares fit to the neighbours within 1.6
+    spacings; ``meshverify.problems.taylor_bar.spurious_mode_indicator``), nan if unavailable."""
+    try:
+        from ..problems.taylor_bar import spurious_mode_indicator as fit_indicator
+    except ImportError:
+        return float("nan")
+    return fit_indicator(X, u, spacing)
+
+
 def solve_explicit(ctx):
     """Explicit RKPM run of ``ctx.scene`` (``effects.dynamics`` declared): ParticleSolution.
 
@@ -585,7 +597,9 @@ def solve_explicit(ctx):
     eps_p, stress (rr, zz, rz, thth / xx, yy, xy, zz; volume-weighted nodal averages of the point
     values), von_mises, volume (V_I); info: the trajectory summary, energies (kinetic, elastic,
     plastic, contact loss, initial kinetic), L_f, R_f, eps_p_block (0.2 R x 0.02 L corner block),
-    eps_p_max, spurious_mode_indicator, node_steps_per_s.
+    eps_p_max, spurious_mode_indicator (the project's: u_h(X_I) against a linear fit to its
+    neighbours, ``problems.taylor_bar.spurious_mode_indicator``, as for FEM), rk_smoothing_residual
+    (``spurious_mode_indicator`` here, on the coefficients), node_steps_per_s.
     """
     from ..dynamics import integrate, time_step
     from ..errors import SceneError
@@ -617,8 +631,8 @@ def solve_explicit(ctx):
     if t_end is None:
         raise SceneError("effects.dynamics.t_end", None, "a positive end time",
                          f"is required: problem {problem.name!r} has no natural end time")
-    probes = {"elastic": lambda u, v, t: model.elastic_energy(),
-              "plastic": lambda u, v, t: model.plastic_dissipation}
+    probes = {"elastic_energy": lambda u, v, t: model.elastic_energy(),
+              "plastic_dissipation": lambda u, v, t: model.plastic_dissipation}
     for name, spec in problem.probes().items():
         if callable(spec):
             probes[name] = lambda u, v, t, f=spec: float(f(X, S @ u, S @ v))
@@ -639,9 +653,10 @@ def solve_explicit(ctx):
             traj = integrate(model, u0, v0, math.inf, t_end, constraints=constraints, probes=probes,
                              frames=ctx.scene.outputs.frames, adapt=cfl)
         t_run = time.perf_counter() - t0
-    for name in ("plasticity", "contact"):
-        if name in effects:  # the engine's timers (inside the dynamics time)
+    for name in ("plasticity", "contact"):  # each declared effect's own seconds, out of the dynamics
+        if name in effects:
             ctx.effects_ran[name] = ctx.effects_ran.get(name, 0.0) + model.timings[name]
+            ctx.effects_ran["dynamics"] -= model.timings[name]
     with ctx.phase("post"):
         d, vd = traj.u, traj.v
         u = S @ d
@@ -665,13 +680,14 @@ def solve_explicit(ctx):
         info.update({
             "integration": opts["integration"], "axisymmetric": axisymmetric, "stopped": traj.stopped,
             "energies": {"initial_kinetic": energy0, "kinetic": float(h["kinetic"][-1]),
-                         "elastic": float(h["elastic"][-1]), "plastic": float(h["plastic"][-1]),
+                         "elastic": float(h["elastic_energy"][-1]), "plastic": float(h["plastic_dissipation"][-1]),
                          "internal_work": float(h["strain"][-1]),
                          "contact_loss": -float(h["constraint_work"][-1]) if "constraint_work" in h else 0.0},
             "L_f": float(np.max(x[:, 1]) - z_wall), "R_f": float(np.max(x[:, 0])),
             "eps_p_block": block_average(ops, nodes, model.eps_p, 0.2 * R0, 0.02 * L0),
             "eps_p_max": float(np.max(model.eps_p)),
-            "spurious_mode_indicator": spurious_mode_indicator(d, S),
+            "spurious_mode_indicator": _fit_indicator(X, u, nodes.spacing),
+            "rk_smoothing_residual": spurious_mode_indicator(d, S),
             "node_steps_per_s": n * traj.steps / t_run if t_run > 0 else math.inf,
             "operators": {k: v for k, v in ops.info.items() if isinstance(v, int | float | str)},
         })
