@@ -338,7 +338,8 @@ class TotalLagrangianSolid:
             p = int(np.argmin(self.J))
             raise SolveError(f"explicit solid: the deformation gradient at point {p} (reference "
                              f"{self.ops.points[p].tolist()}) has det F = {self.J[p]:.3g} <= 0 at t = {t:.4g}: "
-                             "the mesh turned inside out (step too large or a spurious mode)")
+                             f"the mesh turned inside out (the step dt = {dt:.4g} is {dt / self._dt_crit:.3g} times "
+                             f"the stable step {self._dt_crit:.4g} of the previous state, or a spurious mode)")
         if self._groups is not None:
             Jbar = np.bincount(self._groups, weights=self.w * self.J) / self._wg
             Jbar_q = Jbar[self._groups]
@@ -393,9 +394,16 @@ class TotalLagrangianSolid:
     # ---- energies and fields ----------------------------------------------------------------------
     def elastic_energy(self) -> float:
         """Stored elastic energy sum_q w_q J 1/2 sigma : C^-1 : sigma (+ 1/2 u . K_stab u)."""
-        from .j2 import elastic_energy_density
+        import numba
 
-        e = float(np.sum(self.w * elastic_energy_density(self.sigma, self._Fbar_old, self.E, self.nu)))
+        from .j2 import elastic_energy
+
+        previous = numba.get_num_threads()
+        numba.set_num_threads(self.threads)
+        try:
+            e = float(elastic_energy(self.sigma, self._Fbar_old, self.w, self.E, self.nu))
+        finally:
+            numba.set_num_threads(previous)
         if self.K_stab is not None and self._u_prev is not None:
             uu = np.concatenate([self._u_prev[:, 0], self._u_prev[:, 1]])
             e += 0.5 * float(np.sum(uu * (self.K_stab @ uu)))
