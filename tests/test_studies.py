@@ -76,12 +76,14 @@ def test_results_table_and_failure_recorded(local_run):
 def test_cache_resume_and_force(local_run):
     out, first = local_run
     study = study_from_dict(SMALL)
-    again = run_study(study, out, progress=False)
+    again = run_study(study, out, progress=False, retry_failed=False)
     assert (again["ran"], again["cached"]) == (0, 6)
+    retried = run_study(study, out, progress=False)  # the two failed runs are run again, and fail again
+    assert (retried["ran"], retried["cached"], retried["failed"]) == (2, 4, 2)
     # an interrupted study: one result missing, one half-written (not valid JSON)
     (out / "runs" / study.runs[0].key / "result.json").unlink()
     (out / "runs" / study.runs[2].key / "result.json").write_text('{"status": "o')
-    resumed = run_study(study, out, progress=False)
+    resumed = run_study(study, out, progress=False, retry_failed=False)
     assert (resumed["ran"], resumed["cached"]) == (2, 4)
     pd.testing.assert_frame_equal(resumed["table"].drop(columns=[c for c in resumed["table"] if c.startswith("t_")]),
                                   first["table"].drop(columns=[c for c in first["table"] if c.startswith("t_")]))

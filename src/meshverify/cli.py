@@ -111,8 +111,8 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     result = analyse_modes(scene, k=args.k)
     if args.out:
-        from .report.modes import plot_mode
         from .atomic import write_json_atomic
+        from .report.modes import plot_mode
 
         write_json_atomic(Path(args.out) / "modes.json", result)
         plot_mode(result, Path(args.out) / "lowest_mode.png")
@@ -186,7 +186,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
     print(f"study    {study.name}: {len(study.runs)} runs ({study.kind})" +
           (f"; {study.duration}" if study.duration else ""), file=sys.stderr)
     summary = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, force=args.force,
-                        progress=not args.no_progress, command="meshverify " + " ".join(sys.argv[1:]))
+                        progress=not args.no_progress, command="meshverify " + " ".join(sys.argv[1:]),
+                        retry_failed=not args.no_retry_failed)
     print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
           f"wrote {args.out}/results.parquet")
     if study.kind == "run":
@@ -218,6 +219,16 @@ def _cmd_report(args: argparse.Namespace) -> int:
     if not (folder / "results.parquet").is_file() or not (folder / "study.json").is_file():
         raise MeshverifyError(f"{str(folder)!r} holds no study results (results.parquet and study.json); "
                               "run `meshverify study STUDY.toml --out DIR` first")
+    if args.check:
+        from .studies import stale_runs
+
+        res = stale_runs(folder)
+        code = res["code"]
+        print(f"installed code {code['code']} (key {code['key']}): {len(res['current'])} runs current, "
+              f"{len(res['stale'])} stale")
+        for run_id, why in res["stale"]:
+            print(f"stale    {run_id}: {why}")
+        return 1 if res["stale"] else 0
     return _render(args.dir)
 
 
@@ -300,16 +311,16 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--force", action="store_true", help="recompute runs whose results exist")
     st.add_argument("--quick", action="store_true", help="the study's quick variant")
     st.add_argument("--no-report", action="store_true", help="skip the report")
+    st.add_argument("--no-retry-failed", action="store_true", help="keep failed runs instead of running them again")
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
     st.set_defaults(func=_cmd_study)
     rp = sub.add_parser("report", help="render report.md, index.html and figures from a study folder")
     rp.add_argument("dir", help="study output folder")
+    rp.add_argument("--check", action="store_true",
+                    help="only check that every run was computed by the installed code (exit 1 if not)")
     rp.set_defaults(func=_cmd_report)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
-    from .stability.cli import add_parser as add_stability_parser
-
-    add_stability_parser(sub)
     sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(
         func=_cmd_effects)
     return p

@@ -20,6 +20,7 @@ from . import __version__
 from .atomic import atomic_path, write_json_atomic
 from .context import RunContext
 from .errors import MeshverifyError, SceneError, SolveError
+from .fingerprint import code_fingerprint
 from .material import von_mises
 from .methods import Method, get_method
 from .nodes import make_nodes
@@ -181,7 +182,8 @@ def _new_record(scene: Scene, problem, method: Method, ctx: RunContext) -> dict[
     return {
         "scene": scene.to_dict(), "scene_key": scene.key(), "problem": problem.name, "method": method.name,
         "n_nodes": None, "n_dof": None, "h": scene.nodes.spacing, "errors": {}, "quantities": {},
-        "timings": {}, "effects": [], "status": "ok", "version": __version__, "notes": ctx.notes,
+        "timings": {}, "effects": [], "status": "ok", "version": __version__, "code": code_fingerprint(),
+        "notes": ctx.notes,
     }
 
 

@@ -20,10 +20,13 @@ A study file (TOML)::
     [expected_rates]
     "rkpm-scni" = { l2 = 2.0, h1 = 1.0 }
 
-Runs = methods x product x zip. Each run is keyed by sha256 of its validated scene and the
-package version; its record lives in ``DIR/runs/<key>/result.json`` (written atomically), so a
-study that is interrupted resumes where it stopped, and a finished run is never recomputed
-unless ``force``. One failing run records its status and error and never stops the others.
+Runs = methods x product x zip. Each run is named by sha256 of its validated scene; its record
+lives in ``DIR/runs/<key>/result.json`` (written atomically) with the fingerprint of the code and
+libraries that computed it (``meshverify.fingerprint``). A record is reused only when that
+fingerprint is the installed one, so a study that is interrupted resumes where it stopped, a
+code change recomputes what it may have changed (in place), and ``stale_runs`` / ``meshverify
+report --check DIR`` tell whether a folder is current. Failed runs are retried on the next run;
+one failing run records its status and error and never stops the others.
 """
 
 from __future__ import annotations
@@ -47,10 +50,11 @@ import numpy as np
 
 from . import __version__
 from .errors import MeshverifyError, SceneError
+from .fingerprint import code_fingerprint, fingerprint_key
 from .loader import read_toml, scene_from_dict
 from .schema import Option, check_unknown_keys, validate_table
 
-__all__ = ["Study", "load_study", "expand_runs", "run_study", "results_table", "method_label"]
+__all__ = ["Study", "load_study", "expand_runs", "run_study", "results_table", "method_label", "stale_runs"]
 
 KINDS = ("run", "patch", "modes")
 
@@ -232,7 +236,7 @@ def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
             plot_mode(result, out / "lowest_mode.png")
             result["status"] = "ok"
             record = {k: v for k, v in result.items() if k not in ("lowest_mode", "nodes")}
-            record.update(mode_png=str(out.name) + "/lowest_mode.png", version=__version__)
+            record.update(mode_png=str(out.name) + "/lowest_mode.png", version=__version__, code=code_fingerprint())
             _write_json(out / "result.json", record)
         else:
             from .run import run_scene
@@ -244,7 +248,7 @@ def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
                 _write_json(out / "result.json", score_patch(record, run.scene))
     except Exception as exc:  # noqa: BLE001 - recorded, the study goes on
         record = {"scene": run.scene, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                  "timings": {"total": time.perf_counter() - t0}, "version": __version__}
+                  "timings": {"total": time.perf_counter() - t0}, "version": __version__, "code": code_fingerprint()}
         _write_json(out / "result.json", record)
     return record
 
@@ -255,15 +259,59 @@ def _write_json(path: Path, data: Any) -> None:
     write_json_atomic(path, data)
 
 
-def _cached(run_dir: Path) -> dict[str, Any] | None:
+def _read_record(run_dir: Path) -> dict[str, Any] | None:
+    """A run's result.json if it is a well-formed record (a dict with the record's fields and
+    types), else None: a damaged, truncated or foreign file is never trusted."""
     path = run_dir / "result.json"
     if not path.is_file():
         return None
     try:
         record = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError):
-        return None  # a damaged record is recomputed
-    return record if record.get("version") == __version__ else None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None
+    if not isinstance(record, dict) or record.get("status") not in ("ok", "failed"):
+        return None
+    if not isinstance(record.get("code"), dict) or not isinstance(record.get("scene"), dict):
+        return None
+    if record["status"] == "ok" and "n_zero" not in record and not (
+            isinstance(record.get("errors"), dict) and isinstance(record.get("quantities"), dict)):
+        return None
+    return record
+
+
+def _cached(run_dir: Path, retry_failed: bool = True) -> dict[str, Any] | None:
+    """The run's record when it was computed by the installed code (its fingerprint matches) and,
+    with ``retry_failed``, did not fail (a failed run is retried on the next run of the study)."""
+    record = _read_record(run_dir)
+    if record is None or record["code"].get("key") != fingerprint_key():
+        return None
+    if retry_failed and record["status"] != "ok":
+        return None
+    return record
+
+
+def stale_runs(folder: str | Path) -> dict[str, Any]:
+    """Which runs of a study folder are current for the installed code: {"current": [...],
+    "stale": [(run_id, why), ...], "code": the current fingerprint}. A run is stale when its record
+    is missing or malformed, or was computed by other code or library versions."""
+    import pandas as pd
+
+    folder = Path(folder)
+    table = pd.read_parquet(folder / "results.parquet")
+    key = fingerprint_key()
+    current, stale = [], []
+    for run_id in table["run_id"]:
+        record = _read_record(folder / "runs" / str(run_id))
+        if record is None:
+            stale.append((str(run_id), "no well-formed result.json"))
+        elif record["code"].get("key") != key:
+            stale.append((str(run_id), f"computed by code {record['code'].get('code')} "
+                                        f"(dependencies {record['code'].get('dependencies')})"))
+        else:
+            current.append(str(run_id))
+    if "code" in table.columns and not stale and set(table["code"].dropna()) != {key}:
+        stale.append(("results.parquet", "the table was written from other runs: re-render it"))
+    return {"current": current, "stale": stale, "code": code_fingerprint()}
 
 
 def run_study(
@@ -274,18 +322,21 @@ def run_study(
     force: bool = False,
     progress: bool = True,
     command: str | None = None,
+    retry_failed: bool = True,
 ) -> dict[str, Any]:
     """Execute the runs not yet done, then write DIR/study.json and DIR/results.parquet.
 
     jobs: local worker processes (1 = in this process). scheduler: a Dask scheduler address, or
-    "local" to start a dask.distributed.LocalCluster with ``jobs`` workers.
+    "local" to start a dask.distributed.LocalCluster with ``jobs`` workers. A run whose record
+    was computed by the installed code is reused (unless ``force``); a failed one is run again
+    unless ``retry_failed`` is False.
     Returns {"ran": n, "cached": n, "failed": n, "table": DataFrame}.
     """
     out = Path(out)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     todo, records = [], {}
     for run in study.runs:
-        cached = None if force else _cached(out / "runs" / run.key)
+        cached = None if force else _cached(out / "runs" / run.key, retry_failed)
         if cached is not None:
             records[run.key] = cached
         else:
@@ -384,7 +435,8 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
         row: dict[str, Any] = {"run_id": run.key, "label": run.label, "problem": run.scene["problem"]["name"],
                                "method": run.scene["method"]["name"], "status": rec.get("status"),
                                "error": rec.get("error"), "n_nodes": rec.get("n_nodes"), "n_dof": rec.get("n_dof"),
-                               "h": rec.get("h", run.scene["nodes"].get("spacing")), "version": rec.get("version")}
+                               "h": rec.get("h", run.scene["nodes"].get("spacing")), "version": rec.get("version"),
+                               "code": (rec.get("code") or {}).get("key")}
         for k, v in run.swept.items():
             row[k] = v if not isinstance(v, list | dict) else json.dumps(v)
         errs = rec.get("errors", {}) or {}

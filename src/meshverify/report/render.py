@@ -580,6 +580,10 @@ def _environment(ctx: _Ctx) -> None:
     if "version" in ctx.df.columns:
         rows.append(["meshverify version(s) in results",
                      ", ".join(str(v) for v in dict.fromkeys(ctx.df["version"].dropna().tolist())) or "-"])
+    if "code" in ctx.df.columns:
+        codes = list(dict.fromkeys(ctx.df["code"].dropna().tolist()))
+        rows.append(["code fingerprint(s) of the runs (`meshverify report --check` compares them with the "
+                     "installed code)", ", ".join(str(c) for c in codes) or "-"])
     doc.table(["item", "value"], rows)
     if study.get("command"):
         doc.para("Command line:")
