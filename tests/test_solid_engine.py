@@ -199,3 +199,19 @@ def test_held_nodes_stay_and_coulomb_friction_decelerates_at_mu_F_over_m():
     model3 = _FreeMasses([[0.0, 0.0]], [[0.0, 3.0]], RigidWall([0.0, 0.0], [0.0, 1.0]))
     traj3 = integrate(model3, np.zeros((1, 2)), np.zeros((1, 2)), 1e-3, 0.1)
     assert np.isclose(traj3.u[0, 1], 0.5 * 3.0 * 0.1**2, rtol=1e-9)
+
+
+def test_spurious_mode_indicator_sees_a_checkerboard_and_not_a_smooth_field():
+    from meshverify.problems.taylor_bar import spurious_mode_indicator
+
+    h = R0 / 8
+    i, j = np.meshgrid(np.arange(9), np.arange(81), indexing="ij")
+    X = np.column_stack([i.ravel() * h, j.ravel() * h])
+    linear = X @ np.array([[0.01, 0.02], [-0.03, 0.005]]).T + 1e-3
+    assert spurious_mode_indicator(X, linear, h) < 1e-10
+    smooth = np.column_stack([np.sin(X[:, 1] / L0 * np.pi) * 1e-4, np.cos(X[:, 0] / R0) * 1e-4])
+    s = spurious_mode_indicator(X, smooth, h)
+    checker = smooth + 1e-5 * ((i + j).ravel() % 2 * 2 - 1)[:, None] * np.array([1.0, 0.0])
+    c = spurious_mode_indicator(X, checker, h)
+    # smooth: O((h / R0)^2) = 0.016 (measured 0.013); with a checkerboard of 10 % amplitude 0.37
+    assert s < 0.02 and c > 10 * s, (s, c)
