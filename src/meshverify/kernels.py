@@ -20,12 +20,13 @@ Two families share the code:
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
 
-__all__ = ["WINDOWS", "window", "SPH_KERNELS", "sph_kernel", "sph_support", "WINDOW_IDS", "window_scalar",
-           "SPH_KERNEL_CODES", "sph_shape_scalar"]
+__all__ = ["Window", "SPHKernel", "WINDOWS", "window", "KERNELS", "SPH_KERNELS", "sph_kernel", "sph_support",
+           "WINDOW_IDS", "window_scalar", "SPH_KERNEL_CODES", "sph_shape_scalar"]
 
 Radial = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 
@@ -65,61 +66,92 @@ def _seed_cubic(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return f, 2.0 * df
 
 
-WINDOWS: dict[str, Radial] = {
-    "cubic_bspline": _cubic_bspline,
-    "quintic_bspline": _quintic_bspline,
-    "cubic_spline": _seed_cubic,
-}
+@dataclass(frozen=True)
+class Window:
+    """An RK window: ``function(z) -> (phi, dphi/dz)`` (numpy, z = r / a, zero for z >= 1) and the
+    id ``code`` of the same window in the compiled ``window_scalar(z, code)``."""
+
+    name: str
+    formula: str
+    function: Radial
+    code: int
+
+    def __call__(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.function(z)
+
+
+#: the RK windows by name: one record each (numpy form and compiled id)
+WINDOWS: dict[str, Window] = {w.name: w for w in (
+    Window("cubic_bspline", "2/3 - 4z^2 + 4z^3 (z <= 1/2), 4/3 - 4z + 4z^2 - 4/3 z^3 (z <= 1)", _cubic_bspline, 0),
+    Window("quintic_bspline", "the six-knot quintic B-spline on q = 3z, / 66", _quintic_bspline, 1),
+    Window("cubic_spline", "the seed's cubic spline on q = 2z, unnormalised", _seed_cubic, 2),
+)}
 
 
 def window(name: str) -> Radial:
     """RK window ``z -> (phi(z), dphi/dz(z))`` for z = r/a >= 0, zero for z >= 1."""
-    return WINDOWS[name]
+    return WINDOWS[name].function
 
 
 # ---- SPH kernels ---------------------------------------------------------------------------------
 
-_SPH_ALPHA = {
-    "cubic_spline": {1: 2 / 3, 2: 10 / (7 * np.pi), 3: 1 / np.pi},
-    "quintic_spline": {1: 1 / 120, 2: 7 / (478 * np.pi), 3: 1 / (120 * np.pi)},
-    "wendland_c2": {1: 5 / 8, 2: 7 / (4 * np.pi), 3: 21 / (16 * np.pi)},
-}
-_SPH_SUPPORT = {"cubic_spline": 2.0, "quintic_spline": 3.0, "wendland_c2": 2.0}
-SPH_KERNELS = tuple(_SPH_ALPHA)
+def _cubic_shape(q: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    f, df = _seed_cubic(q / 2.0)
+    return f, df / 2.0
+
+
+def _quintic_shape(q: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    f, df = _quintic_bspline(q / 3.0)
+    return 66.0 * f, 66.0 * df / 3.0
+
+
+def _wendland_shape(q: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
+    t = np.clip(1.0 - q / 2.0, 0.0, None)
+    if dim == 1:
+        return t**3 * (1.5 * q + 1), -1.5 * t**2 * (1.5 * q + 1) + 1.5 * t**3
+    return t**4 * (2 * q + 1), -2 * t**3 * (2 * q + 1) + 2 * t**4
+
+
+@dataclass(frozen=True)
+class SPHKernel:
+    """An SPH kernel W(r, h) = alpha_dim / h^dim f(r / h): support (in h), the normalisation
+    alpha per dimension (unit integral over R^dim), the numpy shape ``shape(q, dim) -> (f, df/dq)``
+    and the id ``code`` of the same shape in the compiled ``sph_shape_scalar(code, q)`` (2D)."""
+
+    name: str
+    support: float
+    alpha: dict[int, float]
+    shape: Callable[[np.ndarray, int], tuple[np.ndarray, np.ndarray]]
+    code: int
+
+
+#: the SPH kernels by name: one record each
+KERNELS: dict[str, SPHKernel] = {k.name: k for k in (
+    SPHKernel("cubic_spline", 2.0, {1: 2 / 3, 2: 10 / (7 * np.pi), 3: 1 / np.pi}, _cubic_shape, 0),
+    SPHKernel("quintic_spline", 3.0, {1: 1 / 120, 2: 7 / (478 * np.pi), 3: 1 / (120 * np.pi)}, _quintic_shape, 1),
+    SPHKernel("wendland_c2", 2.0, {1: 5 / 8, 2: 7 / (4 * np.pi), 3: 21 / (16 * np.pi)}, _wendland_shape, 2),
+)}
+SPH_KERNELS = tuple(KERNELS)
 
 
 def sph_support(name: str) -> float:
     """Support radius in units of h."""
-    return _SPH_SUPPORT[name]
-
-
-def _sph_shape(name: str, q: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
-    if name == "cubic_spline":
-        f, df = _seed_cubic(q / 2.0)
-        return f, df / 2.0
-    if name == "quintic_spline":
-        f, df = _quintic_bspline(q / 3.0)
-        return 66.0 * f, 66.0 * df / 3.0
-    if name == "wendland_c2":
-        t = np.clip(1.0 - q / 2.0, 0.0, None)
-        if dim == 1:
-            return t**3 * (1.5 * q + 1), -1.5 * t**2 * (1.5 * q + 1) + 1.5 * t**3
-        return t**4 * (2 * q + 1), -2 * t**3 * (2 * q + 1) + 2 * t**4
-    raise KeyError(name)
+    return KERNELS[name].support
 
 
 def sph_kernel(name: str, r: np.ndarray, h: float | np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
     """W(r, h) and dW/dr for an SPH kernel in ``dim`` dimensions (unit integral over R^dim)."""
     h = np.asarray(h, float)
     q = np.asarray(r, float) / h
-    f, df = _sph_shape(name, q, dim)
-    alpha = _SPH_ALPHA[name][dim] / h**dim
+    kernel = KERNELS[name]
+    f, df = kernel.shape(q, dim)
+    alpha = kernel.alpha[dim] / h**dim
     return alpha * f, alpha * df / h
 
 
 # ---- compiled scalar forms for numba pair loops ---------------------------------------------------
 #: compiled-window ids for the numba kernels (same windows as ``window``)
-WINDOW_IDS = {"cubic_bspline": 0, "quintic_bspline": 1, "cubic_spline": 2}
+WINDOW_IDS = {name: w.code for name, w in WINDOWS.items()}
 
 
 @njit(cache=True)
@@ -149,7 +181,7 @@ def window_scalar(z: float, kind: int) -> tuple[float, float]:
 
 
 #: compiled SPH kernel codes for the numba pair loops (same kernels as ``sph_kernel``)
-SPH_KERNEL_CODES = {"cubic_spline": 0, "quintic_spline": 1, "wendland_c2": 2}
+SPH_KERNEL_CODES = {name: k.code for name, k in KERNELS.items()}
 
 
 @njit(cache=True)
