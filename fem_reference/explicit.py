@@ -103,7 +103,7 @@ def bar_impact(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_r: 
     if confined:
         mask[:, 0] |= X[:, 0] >= R0 * (1 - 1e-12)
     constraints = (Constraint(mask),)
-    top = int(np.argmax(X[:, 1] + 0.0 * X[:, 0]))
+    top = int(np.argmax(X[:, 1]))  # a node of the far end
     centre = int(np.flatnonzero((X[:, 0] <= 1e-12 * R0) & (X[:, 1] <= 1e-12 * L0))[0])
     probes = {
         "elastic_energy": lambda u, v, t: model.elastic_energy(),

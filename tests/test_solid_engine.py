@@ -215,3 +215,18 @@ def test_spurious_mode_indicator_sees_a_checkerboard_and_not_a_smooth_field():
     c = spurious_mode_indicator(X, checker, h)
     # smooth: O((h / R0)^2) = 0.016 (measured 0.013); with a checkerboard of 10 % amplitude 0.37
     assert s < 0.02 and c > 10 * s, (s, c)
+
+
+def test_plane_strain_impact_closes_its_energy_budget():
+    """The plane-strain half plate (F-bar on the in-plane part, F_33 = 1) on the wall, 3 x 30, 20 us:
+    the balance closes with the contact loss (measured 3e-4) and the internal work is the stored
+    energy plus the dissipation (measured 0.2 % of E0 apart: the hypoelastic path and step error)."""
+    r = fem.bar_impact(n_r=3, axisymmetric=False, plasticity={"yield_stress": 0.4e9, "hardening": 0.1e9},
+                       contact={"point": [0.0, 0.0], "normal": [0.0, 1.0]}, t_end=20e-6)
+    h = r["trajectory"].history
+    e0 = h["kinetic"][0]
+    assert np.isclose(e0, 0.5 * RHO * R0 * L0 * 227.0**2, rtol=1e-12)  # the half plate, per unit thickness
+    assert abs(h["balance"][-1] - h["balance"][0]) < 2e-3 * e0
+    e = r["energies"]
+    assert abs(e["work"] - e["elastic"] - e["plastic"]) < 5e-3 * e0
+    assert e["plastic"] > 0.3 * e0 and r["eps_p"].max() > 1.0

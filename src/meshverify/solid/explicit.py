@@ -387,8 +387,8 @@ class TotalLagrangianSolid:
 
         t0 = time.perf_counter()
         x = self.reference + u
-        self.wall.enforce(x, v, self.mass, self._dt, t)
-        u[...] = x - self.reference
+        idx = self.wall.enforce(x, v, self.mass, self._dt, t)
+        u[idx] = x[idx] - self.reference[idx]  # only the nodes it moved (no round-off on the others)
         self.timings["contact"] += time.perf_counter() - t0
 
     # ---- energies and fields ----------------------------------------------------------------------
