@@ -21,6 +21,7 @@ from ..kernels import SPH_KERNELS, sph_support
 from ..methods import Method, register_method
 from ..particles import make_particles
 from ..schema import Option
+from ..solid.j2 import von_mises
 from ..solution import ParticleSolution
 from .solid import TotalLagrangian, UpdatedLagrangian, growth_diagnosis
 
@@ -66,6 +67,35 @@ def _probe_functions(problem, X: np.ndarray, body: np.ndarray):
     return probes
 
 
+def _solid_effects(ctx: RunContext, effects: dict, ul: bool):
+    """The total-Lagrangian solid effects the scene declares: (yield_stress, hardening) or None, and a
+    RigidWall or None. Plasticity is plane-strain J2 (``meshverify.solid.j2``)."""
+    plastic = wall = None
+    problem = ctx.problem
+    for name in ("plasticity", "contact"):
+        if name in effects and (ul or problem.dimension != 2):
+            raise SceneError(f"effects.{name}", effects[name], "formulation = 'total_lagrangian' on a 2D problem",
+                             "is an effect of the 2D total-Lagrangian formulation of method 'sph'")
+    if "plasticity" in effects:
+        if problem.material.plane != "strain":
+            raise SceneError("material.plane", problem.material.plane, "'strain'",
+                             "is required with effects.plasticity: SPH's J2 update is plane strain")
+        params = effects["plasticity"]
+        plastic = (float(params["yield_stress"]), float(params.get("hardening", 0.0)))
+    if "contact" in effects:
+        from ..solid.wall import RigidWall
+
+        # a particle is the centre of a cell of side dx: the wall acts on the centres at dx/2 from the
+        # plane, so that the material surface, not the centre, meets it
+        params = dict(effects["contact"])
+        nrm = np.asarray(params.get("normal", [0.0, 1.0]), float)
+        nrm = nrm / max(float(np.hypot(*nrm)), 1e-300)
+        params["point"] = list(np.asarray(params.get("point", [0.0, 0.0]), float)
+                               + 0.5 * ctx.scene.nodes.spacing * nrm)
+        wall = RigidWall.from_params(params)
+    return plastic, wall
+
+
 def solve(ctx: RunContext) -> ParticleSolution:
     """Explicit SPH run of ``ctx.scene``: particles, model, velocity-Verlet integration, fields."""
     options = ctx.options
@@ -83,6 +113,7 @@ def solve(ctx: RunContext) -> ParticleSolution:
         raise SceneError("method.formulation", options["formulation"], "'total_lagrangian' for 1D problems",
                          "is 2D only")
     mat = problem.material
+    plastic, wall = _solid_effects(ctx, effects, ul)
     with ctx.phase("nodes"):
         ps, h = _particles(ctx, options)
         X = ps.x
@@ -105,7 +136,8 @@ def solve(ctx: RunContext) -> ParticleSolution:
                                     options["kernel"], box, gradient=options["gradient"])
         else:
             model = TotalLagrangian(X, ps.volume, mat.rho, mat.lam, mat.mu, h, options["kernel"], box,
-                                    S0=sigma0 * np.eye(2), gradient=options["gradient"])
+                                    S0=sigma0 * np.eye(2), gradient=options["gradient"], plasticity=plastic,
+                                    wall=wall, effect=ctx.effect)
     constraints = []
     for bc in problem.dynamic_conditions():
         if bc.kind == "velocity":
@@ -124,9 +156,15 @@ def solve(ctx: RunContext) -> ParticleSolution:
     frames_n = ctx.scene.outputs.frames
     with ctx.phase("neighbors"):  # model setup: the stable step (power iteration for total-Lagrangian)
         dt = time_step(model.critical_dt(), dyn.get("cfl", 0.5), dyn.get("dt"))
+    probes = _probe_functions(problem, X, ps.body)
+    if plastic is not None:  # the two parts of the reported strain energy, sampled with it
+        probes["elastic_energy"] = lambda u, v, t: model.energies()["elastic"]
+        probes["plastic_dissipation"] = lambda u, v, t: model.energies()["plastic_dissipation"]
+    # with plasticity the stable step follows the deformation (TotalLagrangian.critical_dt): variable step
+    adapt = float(dyn.get("cfl", 0.5)) if plastic is not None and not dyn.get("dt") else None
     with ctx.phase("solve"), ctx.effect("dynamics"):
-        traj = integrate(model, u0, v0, dt, t_end, constraints=tuple(constraints),
-                         probes=_probe_functions(problem, X, ps.body), frames=frames_n)
+        traj = integrate(model, u0, v0, dt, t_end, constraints=tuple(constraints), probes=probes, frames=frames_n,
+                         adapt=adapt)
     with ctx.phase("post"):
         body = ps.body
         fields: dict[str, np.ndarray] = {"velocity": traj.v[body], "volume": ps.volume[body]}
@@ -139,12 +177,24 @@ def solve(ctx: RunContext) -> ParticleSolution:
             fields["density"] = mat.rho / np.linalg.det(model._F[body])
         if problem.dimension == 1:
             fields["stress"] = sig[:, 0, 0]
+        elif plastic is not None:  # plane strain: sigma_zz takes part in the yield condition
+            fields["stress"] = np.column_stack([sig[:, 0, 0], sig[:, 1, 1], sig[:, 0, 1]])
+            fields["stress_zz"] = model._sig_c[body, 2, 2].copy()
+            fields["von_mises"] = von_mises(model._sig_c[body])
+            fields["eps_p"] = model.eps_p[body]
+            fields["plastic_dissipation"] = model.dissipation[body]
         else:
             fields["stress"] = np.column_stack([sig[:, 0, 0], sig[:, 1, 1], sig[:, 0, 1]])
             fields["von_mises"] = np.sqrt(sig[:, 0, 0] ** 2 - sig[:, 0, 0] * sig[:, 1, 1] + sig[:, 1, 1] ** 2
                                           + 3 * sig[:, 0, 1] ** 2)
         history = {k: np.asarray(v) for k, v in traj.history.items()}
         info = traj.summary()
+        if plastic is not None:
+            info["energy"] = {"elastic": float(history["elastic_energy"][-1]),
+                              "plastic_dissipation": float(history["plastic_dissipation"][-1])}
+        if wall is not None:
+            info["contact"] = {"impulse": wall.impulse, "t_first": wall.t_first, "t_last": wall.t_last,
+                               "contact_loss": float(-history["constraint_work"][-1])}
         frames = [(t, {"u": u[body], "velocity": v[body]}) for t, u, v in traj.frames]
         ctx.notes.append(f"explicit run: {traj.steps} steps of dt = {traj.dt:.4g} ({traj.dt / traj.dt_critical:.3g} "
                          f"of the stable step {traj.dt_critical:.4g}); energy balance drift {traj.energy_drift:.3g}")
@@ -162,7 +212,7 @@ def solve(ctx: RunContext) -> ParticleSolution:
 
 register_method(Method(
     name="sph", solve=solve, options=OPTIONS,
-    effects=frozenset({"dynamics", "artificial_viscosity", "artificial_stress"}),
+    effects=frozenset({"dynamics", "artificial_viscosity", "artificial_stress", "plasticity", "contact"}),
     kinds=frozenset({"elasticity"}), particles=True,
     label=lambda o: "sph-ul" if o.get("formulation") == "updated_lagrangian" else "sph-tl",
     dimensions=frozenset({1, 2}), analyses=frozenset({"explicit"}), free_body=True, traction=False,

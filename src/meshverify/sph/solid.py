@@ -10,6 +10,15 @@ volumes V and corrected kernel gradients G_ij = A_i^-T grad W_ij (A_i = sum_j V_
 
 f = -dU/du exactly, so the semi-discrete system conserves energy (Verlet keeps it bounded).
 
+With the ``plasticity`` effect (plane strain) the stress comes from the shared J2 update instead of
+St Venant-Kirchhoff (``meshverify.solid.j2``: Hughes-Winget objective Jaumann-type update and radial
+return, linear isotropic hardening): F_i from the same sum, embedded as (3, 3) with F_zz = 1, then
+sigma_i, eps_p,i and P_i = J sigma_i F_i^-T at t_n+1 from the state at t_n, and the same force sum
+f_i = V_i sum_j V_j (P_i G_ij - P_j G_ji) with the in-plane block of P. The reported strain energy is
+the internal work stored and dissipated, U = sum_i V_i (J_i sigma_i : C^-1 : sigma_i / 2 + D_i),
+D_i the accumulated plastic dissipation per unit reference volume, so K + U - W stays constant.
+A rigid wall (``contact``, ``meshverify.solid.wall.RigidWall``) acts on x = X + u after each drift.
+
 In 1D (a bar) F, E, S and P are scalars and S = E_Young E (no Poisson effect).
 
 Updated-Lagrangian (Gray, Monaghan & Swift 2001), at the current positions x = X + u:
@@ -40,6 +49,7 @@ from numba import njit, prange
 
 from ..kernels import SPH_KERNEL_CODES, sph_kernel, sph_shape_scalar, sph_support
 from ..neighbors import find_pairs
+from ..solid.j2 import J2_BLOCK, j2_point
 
 __all__ = ["TotalLagrangian", "UpdatedLagrangian", "KERNEL_CODES", "growth_diagnosis"]
 
@@ -98,6 +108,128 @@ def _tl_forces(indptr, cols, G, rev, V, u, lam, mu, S0, f_out, F_out, P_out):
         f_out[i, 0] = V[i] * f0
         f_out[i, 1] = V[i] * f1
     return w.sum()
+
+
+@njit(parallel=True, cache=True)
+def _tl_defgrad(indptr, cols, G, V, u, F_out):
+    """Plane-strain deformation gradients F_out (n, 3, 3): the in-plane block
+    I + sum_j V_j (u_j - u_i) (x) G_ij (the sum of ``_tl_forces``), F_zz = 1, no out-of-plane shear."""
+    n = len(V)
+    for i in prange(n):
+        F00, F01, F10, F11 = 1.0, 0.0, 0.0, 1.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = cols[k]
+            d0, d1 = V[j] * (u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
+            F00 += d0 * G[k, 0]
+            F01 += d0 * G[k, 1]
+            F10 += d1 * G[k, 0]
+            F11 += d1 * G[k, 1]
+        F_out[i, 0, 0], F_out[i, 0, 1], F_out[i, 0, 2] = F00, F01, 0.0
+        F_out[i, 1, 0], F_out[i, 1, 1], F_out[i, 1, 2] = F10, F11, 0.0
+        F_out[i, 2, 0], F_out[i, 2, 1], F_out[i, 2, 2] = 0.0, 0.0, 1.0
+
+
+@njit(cache=True, inline="always")
+def _tl_force_of(i, indptr, cols, G, rev, V, P, f_out):
+    f0, f1 = 0.0, 0.0
+    for k in range(indptr[i], indptr[i + 1]):
+        j = cols[k]
+        r = rev[k]
+        a0, a1 = G[k, 0], G[k, 1]
+        b0, b1 = G[r, 0], G[r, 1]
+        f0 += V[j] * (P[i, 0, 0] * a0 + P[i, 0, 1] * a1 - P[j, 0, 0] * b0 - P[j, 0, 1] * b1)
+        f1 += V[j] * (P[i, 1, 0] * a0 + P[i, 1, 1] * a1 - P[j, 1, 0] * b0 - P[j, 1, 1] * b1)
+    f_out[i, 0] = V[i] * f0
+    f_out[i, 1] = V[i] * f1
+
+
+@njit(parallel=True, cache=True)
+def _tl_forces_from_P(indptr, cols, G, rev, V, P, f_out):
+    """f_i = V_i sum_j V_j (P_i G_ij - P_j G_ji) with the in-plane block of P (n, 3, 3); f_out (n, 2)."""
+    for i in prange(len(V)):
+        _tl_force_of(i, indptr, cols, G, rev, V, P, f_out)
+
+
+@njit(cache=True, error_model="numpy")
+def _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p, dis_c, scratch):
+    """Particles of block b: F_c from u (as ``_tl_defgrad``), the J2 update from (F_p, sig, ep), the
+    accumulated dissipation; returns the block's stored elastic energy sum V J sigma:C^-1:sigma / 2."""
+    n = len(V)
+    E = mu * (3.0 * lam + 2.0 * mu) / (lam + mu)
+    nu = lam / (2.0 * (lam + mu))
+    w = 0.0
+    for i in range(b * J2_BLOCK, min(n, (b + 1) * J2_BLOCK)):
+        F00, F01, F10, F11 = 1.0, 0.0, 0.0, 1.0
+        for k in range(indptr[i], indptr[i + 1]):
+            j = cols[k]
+            d0, d1 = V[j] * (u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
+            F00 += d0 * G[k, 0]
+            F01 += d0 * G[k, 1]
+            F10 += d1 * G[k, 0]
+            F11 += d1 * G[k, 1]
+        F_c[i, 0, 0], F_c[i, 0, 1], F_c[i, 0, 2] = F00, F01, 0.0
+        F_c[i, 1, 0], F_c[i, 1, 1], F_c[i, 1, 2] = F10, F11, 0.0
+        F_c[i, 2, 0], F_c[i, 2, 1], F_c[i, 2, 2] = 0.0, 0.0, 1.0
+        j2_point(i, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, scratch)
+        dis_c[i] = dis_p[i] + D[i]
+        ss = 0.0
+        for a in range(3):
+            for c in range(3):
+                ss += sig[i, a, c] * sig[i, a, c]
+        tr = sig[i, 0, 0] + sig[i, 1, 1] + sig[i, 2, 2]
+        w += V[i] * (F00 * F11 - F01 * F10) * ((1.0 + nu) * ss - nu * tr * tr) / (2.0 * E)
+    return w
+
+
+@njit(parallel=True, cache=True, error_model="numpy")
+def _tl_plastic_forces(indptr, cols, G, rev, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p, dis_c,
+                       f_out):
+    """Total-Lagrangian J2 step (plane strain): deformation gradients F_c (n, 3, 3) from u, the shared
+    point update (``meshverify.solid.j2.j2_point``) from the state (F_p, sig, ep) at t_n (sig and ep
+    overwritten with t_n+1; they come in as copies of the state at t_n), P (n, 3, 3), dissipation D
+    (n,) and dis_c = dis_p + D, then the forces f_out (n, 2); returns the stored elastic energy.
+    Small sets (one block of J2_BLOCK particles or 16 blocks) run without a parallel region."""
+    # no array expressions here: under parallel=True each would be a parallel region of its own
+    n = len(V)
+    nblk = (n + J2_BLOCK - 1) // J2_BLOCK
+    total = 0.0
+    if nblk <= 16:
+        scratch = np.empty((9, 3, 3))
+        for b in range(nblk):
+            total += _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D,
+                                       dis_p, dis_c, scratch)
+        for i in range(n):
+            _tl_force_of(i, indptr, cols, G, rev, V, P, f_out)
+        return total
+    w = np.empty(nblk)
+    for b in prange(nblk):
+        scratch = np.empty((9, 3, 3))
+        w[b] = _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p,
+                                 dis_c, scratch)
+    for i in prange(n):
+        _tl_force_of(i, indptr, cols, G, rev, V, P, f_out)
+    for b in range(nblk):
+        total += w[b]
+    return total
+
+
+@njit(cache=True)
+def _min_stretch_ratio(F):
+    """min_i s_min(F_i) / sqrt(J_i) over the in-plane blocks of F (n, 3, 3); s_min the smaller
+    singular value, J the determinant (the current spacing over the reference one, divided by the
+    growth sqrt(J) of the wave speed sqrt((lam + 2 mu) J / rho0) of a hypoelastic material)."""
+    best = np.inf
+    for i in range(F.shape[0]):
+        a, b, c, d = F[i, 0, 0], F[i, 0, 1], F[i, 1, 0], F[i, 1, 1]
+        J = a * d - b * c
+        if not J > 0.0:
+            return 0.0
+        t = 0.5 * (a * a + b * b + c * c + d * d)  # s_min^2 = t - sqrt(t^2 - J^2)
+        smin2 = J * J / (t + np.sqrt(max(t * t - J * J, 0.0)))
+        r = np.sqrt(smin2 / J)
+        if r < best:
+            best = r
+    return best
 
 
 @njit(parallel=True, cache=True)
@@ -299,9 +431,17 @@ class TotalLagrangian(_Base):
 
     ``S0``: prestress (2, 2), second Piola-Kirchhoff, e.g. sigma0 I for the tension block.
     ``critical_dt`` is sharp: 2 / omega_max of the linearised operator, from power iteration.
+
+    ``plasticity = (yield_stress, hardening)``: J2 plane strain instead of St Venant-Kirchhoff (2D
+    only; lam, mu are then the 3D Lame constants), state advanced whenever ``forces`` is called at a
+    later time than the last call (a repeated call at the same time re-evaluates the same step, a
+    call at t = 0 starts from the unstressed reference). ``wall``: a ``RigidWall`` applied to
+    x = X + u after each drift (``post_drift``, which the integrator calls); ``effect(name)``: the
+    context manager that times a declared effect (``ctx.effect``), or None.
     """
 
-    def __init__(self, X, V, rho0, lam, mu, h, kernel="cubic_spline", box=None, S0=None, gradient="corrected"):
+    def __init__(self, X, V, rho0, lam, mu, h, kernel="cubic_spline", box=None, S0=None, gradient="corrected",
+                 plasticity=None, wall=None, effect=None):
         super().__init__(X, V, rho0, lam, mu, h, kernel, box)
         self.S0 = np.zeros((2, 2)) if S0 is None else np.asarray(S0, float)
         self.dim = self.X.shape[1]
@@ -323,10 +463,94 @@ class TotalLagrangian(_Base):
         n, d = len(self.X), self.dim
         self._f, self._F, self._P = np.zeros((n, d)), np.zeros((n, d, d)), np.zeros((n, d, d))
         self._dt_crit: float | None = None
+        self.effect = effect
+        self.plasticity = None
+        if plasticity is not None:
+            if d != 2:
+                raise ValueError("total-Lagrangian SPH plasticity is plane strain (2D) only")
+            self._init_plasticity(*plasticity)
+        self.wall = wall
+        if wall is not None:  # only then does the integrator see a post-drift constraint
+            self.post_drift = self._post_drift
+
+    # ---- J2 plasticity -------------------------------------------------------------------------
+    def _init_plasticity(self, yield_stress: float, hardening: float) -> None:
+        n = len(self.X)
+        self.plasticity = (float(yield_stress), float(hardening))
+        self.E3 = self.mu * (3 * self.lam + 2 * self.mu) / (self.lam + self.mu)
+        self.nu3 = self.lam / (2 * (self.lam + self.mu))
+        eye = np.broadcast_to(np.eye(3), (n, 3, 3))
+        sig0 = np.zeros((n, 3, 3))
+        sig0[:, :2, :2] = self.S0  # the prestress, Cauchy = second Piola-Kirchhoff at F = I
+        # committed state (time t_c) and the state of the step before (t_p), from which a call at
+        # t_c is re-evaluated; the "before" state starts as the unstressed reference
+        self._Fc, self._Fp = eye.copy(), eye.copy()
+        self._sig_c, self._sig_p = sig0.copy(), sig0.copy()
+        self._ep_c, self._ep_p = np.zeros(n), np.zeros(n)
+        self._dis_c, self._dis_p = np.zeros(n), np.zeros(n)  # accumulated dissipation per ref. volume
+        self._P3 = np.zeros((n, 3, 3))
+        self._D = np.zeros(n)
+        self._t_c = 0.0
+        self._elastic_c = 0.0
+
+    def _plastic_forces(self, u, t):
+        if t > self._t_c:  # a new step: the committed state becomes the start of the step
+            for a, b in ((self._Fp, self._Fc), (self._sig_p, self._sig_c), (self._ep_p, self._ep_c),
+                         (self._dis_p, self._dis_c)):
+                np.copyto(a, b)
+            self._t_c = t
+        elif t < self._t_c:
+            raise ValueError(f"total-Lagrangian plasticity: forces at t = {t!r} before the last step "
+                             f"({self._t_c!r}); the material state only moves forward")
+        np.copyto(self._sig_c, self._sig_p)
+        np.copyto(self._ep_c, self._ep_p)
+        sy, hard = self.plasticity
+        self._elastic_c = float(_tl_plastic_forces(
+            self.indptr, self.cols, self.G, self.rev, self.V, u, self._Fp, self._Fc, self._sig_c, self._ep_c,
+            self.lam, self.mu, sy, hard, self._P3, self._D, self._dis_p, self._dis_c, self._f))
+        self._F[:] = self._Fc[:, :2, :2]
+        self._P[:] = self._P3[:, :2, :2]
+        return self._elastic_c + float(self.V @ self._dis_c)
+
+    @property
+    def eps_p(self) -> np.ndarray:
+        """Equivalent plastic strain (n,) at the last force evaluation (zeros without plasticity)."""
+        return self._ep_c.copy() if self.plasticity is not None else np.zeros(len(self.X))
+
+    @property
+    def dissipation(self) -> np.ndarray:
+        """Accumulated plastic dissipation per unit reference volume (n,) (zeros without plasticity)."""
+        return self._dis_c.copy() if self.plasticity is not None else np.zeros(len(self.X))
+
+    def energies(self) -> dict[str, float]:
+        """Elastic stored and plastically dissipated energy of the last force evaluation."""
+        if self.plasticity is None:
+            return {}
+        return {"elastic": self._elastic_c, "plastic_dissipation": float(self.V @ self._dis_c)}
+
+    # ---- rigid wall ----------------------------------------------------------------------------
+    def _post_drift(self, u, v, t):
+        """Rigid-wall constraint on x = X + u and v after a drift, in place (see ``RigidWall``)."""
+        x = self.X + u
+        dt = t - self._t_c if self.plasticity is not None else 0.0
+        if self.effect is not None:
+            with self.effect("contact"):
+                self.wall.enforce(x, v, self.mass, dt, t)
+        else:
+            self.wall.enforce(x, v, self.mass, dt, t)
+        np.subtract(x, self.X, out=u)
 
     def forces(self, u, v, t, dt):
         from ..dynamics import Forces
 
+        if self.plasticity is not None:
+            u = np.ascontiguousarray(u)
+            if self.effect is not None:
+                with self.effect("plasticity"):
+                    energy = self._plastic_forces(u, t)
+            else:
+                energy = self._plastic_forces(u, t)
+            return Forces(self._f.copy(), None, energy)
         if self.dim == 1:  # a bar: lam + 2 mu is then Young's modulus (see solve)
             energy = _tl_forces_1d(self.indptr, self.cols, self.G, self.rev, self.V, np.ascontiguousarray(u),
                                    self.lam + 2 * self.mu, self._f, self._F, self._P)
@@ -336,23 +560,42 @@ class TotalLagrangian(_Base):
         return Forces(self._f.copy(), None, float(energy))
 
     def stress(self) -> np.ndarray:
-        """Cauchy stress sigma = P F^T / det F of the last force evaluation, (n, dim, dim)."""
+        """Cauchy stress sigma = P F^T / det F of the last force evaluation, (n, dim, dim)
+        (with plasticity: the in-plane block of the updated Cauchy stress)."""
+        if self.plasticity is not None:
+            return self._sig_c[:, :2, :2].copy()
         F, P = self._F, self._P
         J = np.linalg.det(F)
         return np.einsum("nab,ncb->nac", P, F) / J[:, None, None]
 
+    def _elastic_forces(self, u):
+        """Internal forces of the elastic (St Venant-Kirchhoff) model at u, a copy (n, dim); its
+        linearisation at u = 0 is that of the J2 update at rest, so it serves the stable step of both
+        without touching the plastic state."""
+        if self.plasticity is None:
+            return self.forces(u, u, 0.0, 0.0).internal
+        _tl_forces(self.indptr, self.cols, self.G, self.rev, self.V, np.ascontiguousarray(u), self.lam, self.mu,
+                   self.S0, self._f, self._F, self._P)
+        return self._f.copy()
+
     def critical_dt(self, free: np.ndarray | None = None) -> float:
         """2 / omega_max, omega_max^2 the largest eigenvalue of M^-1 K (K the stiffness at u = 0)
-        by 60 power iterations with finite-difference products K w = -(f(eps w) - f(0)) / eps."""
+        by 60 power iterations with finite-difference products K w = -(f(eps w) - f(0)) / eps.
+
+        With plasticity the step follows the deformation (for the variable step of ``integrate``):
+        dt_0 min_i s_min(F_i) / sqrt(J_i), s_min the smaller in-plane stretch, since the reference
+        tangent dP/dF of the hypoelastic update grows like J / s_min^2 in the compressed direction."""
+        if self._dt_crit is not None and self.plasticity is not None:
+            return self._dt_crit * float(_min_stretch_ratio(self._Fc))
         if self._dt_crit is None:
             rng = np.random.default_rng(0)
             w = rng.standard_normal(self.X.shape)
-            f0 = self.forces(np.zeros_like(w), w, 0.0, 0.0).internal
+            f0 = self._elastic_forces(np.zeros_like(w))
             lam_max = 0.0
             for _ in range(60):
                 w /= np.linalg.norm(w)
                 eps = 1e-7 * self.h
-                kw = -(self.forces(eps * w, w, 0.0, 0.0).internal - f0) / eps / self.mass[:, None]
+                kw = -(self._elastic_forces(eps * w) - f0) / eps / self.mass[:, None]
                 lam_max = float(np.sum(w * kw))
                 w = kw
             self._dt_crit = 2.0 / np.sqrt(lam_max) if lam_max > 0 else super().critical_dt()
