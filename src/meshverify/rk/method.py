@@ -245,6 +245,10 @@ def free_operators(ctx: RunContext) -> dict:
 
 
 def solve(ctx: RunContext) -> RKSolution:
+    if "dynamics" in ctx.scene.effects:  # explicit RKPM (Lagrangian RK, the shared solid engine)
+        from .explicit import solve_explicit
+
+        return solve_explicit(ctx)
     opts = ctx.options
     problem, nodes = ctx.problem, ctx.nodes
     h = nodes.spacing
@@ -312,7 +316,9 @@ register_method(Method(
     name="rkpm",
     solve=solve,
     options=options,
-    effects=frozenset({"gravity"}),
+    effects=frozenset({"gravity", "dynamics", "plasticity", "contact"}),
+    analyses=frozenset({"static", "explicit"}),
+    explicit_problems=frozenset({"taylor_bar"}),
     description="reproducing kernel particle method (integration schemes of meshverify.integration, Nitsche BCs)",
     free_operators=free_operators,
     order=lambda o: int(o["basis"]),
