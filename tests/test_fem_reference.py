@@ -272,7 +272,9 @@ def test_registered_method_schema_and_order():
     from meshverify.methods import available_methods
 
     m = available_methods()["fem"]
-    assert m.effects == frozenset({"gravity", "dynamics"})  # dynamics: the oscillating plate's Newmark run
+    # dynamics: the oscillating plate's Newmark run and the explicit Taylor bar (with plasticity and the wall)
+    assert m.effects == frozenset({"gravity", "dynamics", "plasticity", "contact"})
+    assert m.explicit_problems == frozenset({"oscillating_plate", "taylor_bar"}) and m.dimensions == frozenset({2})
     assert set(m.options) == {"element", "solver", "intorder"}
     assert m.options["element"].choices == ("P1", "P2", "Q1", "Q2")
     assert [m.order({"element": e}) for e in ("P1", "P2", "Q1", "Q2")] == [1, 2, 1, 2]
