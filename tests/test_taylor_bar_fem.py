@@ -114,3 +114,13 @@ def test_a_step_above_the_stable_one_is_stopped_by_the_monitor(tmp_path_factory)
     rec = _run(tmp_path_factory, change)
     assert rec["status"] == "failed"
     assert "stable step" in rec["error"], rec["error"]
+
+
+def test_the_reference_asks_for_its_element(tmp_path_factory):
+    from meshverify.errors import SceneError
+
+    def change(d):
+        d["method"]["element"] = "P1"
+
+    with pytest.raises(SceneError, match="method.element"):
+        _run(tmp_path_factory, change)
