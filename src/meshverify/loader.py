@@ -206,6 +206,7 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
 
     nodes = _nodes(_table(data, "nodes", True), problem.domain)
     effects = validate_effects(effects_table, method, problem.kind)
+    problem.check_effects(effects)
     if method.check is not None:
         method.check(problem, options, effects)
 

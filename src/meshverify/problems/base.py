@@ -164,6 +164,11 @@ class Problem(ABC):
                 return True
         return False
 
+    def check_effects(self, effects: dict[str, dict[str, Any]]) -> None:
+        """Refuse (SceneError) declared effects whose parameters disagree with the problem's own
+        references (a Griffith stress computed from another fracture energy). Default: none."""
+        return None
+
     @property
     def prestress(self) -> float:
         """Uniform initial stress sigma0 (an isotropic prestress, SPH's tension block). Default 0."""

@@ -79,6 +79,21 @@ class PlateCenterCrack(Problem):
         E, G0, a = self.material.E, float(self.G0), float(self.a)
         return math.sqrt(E * G0 / (math.pi * a)) / width_factor(a, float(self.W))
 
+    def check_effects(self, effects: dict) -> None:
+        """The Griffith reference sigma_c uses problem.G0: a fracture effect must break bonds with the
+        same energy (G0 given and equal), or the comparison measures two different materials."""
+        fracture = effects.get("fracture")
+        if fracture is None:
+            return
+        if fracture.get("G0") is None:
+            raise SceneError("effects.fracture.s0", fracture.get("s0"),
+                             f"effects.fracture.G0 = {self.G0:g} (problem.G0)",
+                             "cannot be compared with the Griffith stress, which needs the fracture energy G0")
+        if not math.isclose(float(fracture["G0"]), float(self.G0), rel_tol=1e-12):
+            raise SceneError("effects.fracture.G0", fracture["G0"], f"{self.G0:g} (problem.G0, from which the "
+                             "reference sigma_c is computed), or set problem.G0 to the same value",
+                             "disagrees with the problem's fracture energy")
+
     def precracks(self) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         a = float(self.a)
         return [((-a, 0.0), (a, 0.0))]

@@ -95,8 +95,9 @@ class TimoshenkoBeam(Problem):
 
     # ---- quantities ------------------------------------------------------------------------
     def tip_deflection_exact(self) -> float:
-        """|u_y(L, 0)| = |P| L (8 L^2 + (4 + 5 nu) D^2) / (24 E I) (plane-strain constants if so)."""
-        return float(abs(self.exact_u(np.array([[float(self.L), 0.0]]))[0, 1]))
+        """u_y(L, 0), signed: magnitude P L (8 L^2 + (4 + 5 nu) D^2) / (24 E I) (plane-strain constants if
+        so), in the direction of the load; a beam that bends the wrong way is 200 % off, not 0 %."""
+        return float(self.exact_u(np.array([[float(self.L), 0.0]]))[0, 1])
 
     def quantities(self) -> list[Quantity]:
         tip = np.array([[float(self.L), 0.0]])
@@ -104,8 +105,8 @@ class TimoshenkoBeam(Problem):
             Quantity(
                 "tip_deflection",
                 self.tip_deflection_exact(),
-                lambda sol: abs(float(sol.evaluate(tip)[0, 1])),
-                "|u_y| at the tip (L, 0)",
+                lambda sol: float(sol.evaluate(tip)[0, 1]),
+                "u_y at the tip (L, 0), signed",
                 "exact (Timoshenko & Goodier 1970) for the given parameters; 0.00890 for the "
                 "defaults L=48, D=12, P=1000, E=3e7, nu=0.3, plane stress",
             )
