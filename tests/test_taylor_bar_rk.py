@@ -71,3 +71,51 @@ def test_spurious_mode_indicator_dni_against_scni():
     assert regular < 1.2
     assert abs(scni_p["R_f"] / run("scni")["R_f"] - 1) < 0.005
     assert abs(scni_p["L_f"] / L_REF - 1) < 0.01
+
+
+# ---- the scene path: the shipped scene files through meshverify's loader and runner ---------------
+def _scene_run(path: str, drop: tuple[str, ...] = (), t_end: float | None = None) -> dict:
+    """run_scene on the shipped scene file, with the effects in ``drop`` removed and t_end set."""
+    import tomllib
+    from pathlib import Path
+
+    from meshverify.loader import scene_from_dict
+    from meshverify.run import run_scene
+
+    data = tomllib.loads((Path(__file__).parent.parent / path).read_text())
+    data["effects"] = {k: v for k, v in data["effects"].items() if k not in drop}
+    if t_end is not None:
+        data["effects"]["dynamics"]["t_end"] = t_end
+    return run_scene(scene_from_dict(data, source=path))
+
+
+def test_scene_scni_quantities():
+    """scenes/taylor_bar/rkpm_scni.toml (6 x 52 nodes): measured final_length 21.486 mm (+0.12 % of
+    21.46), mushroom_radius 7.333 mm (-0.5 % of 7.37), energy balance 3.3e-5 of E0; the plasticity and
+    contact effects are timed apart from the dynamics."""
+    rec = _scene_run("scenes/taylor_bar/rkpm_scni.toml")
+    assert rec["status"] == "ok", rec.get("error")
+    q = rec["quantities"]
+    assert q["final_length"]["rel_error"] < 0.01
+    assert q["mushroom_radius"]["rel_error"] < 0.03
+    assert abs(q["energy_balance"]["value"]) < 0.01
+    assert rec["effects"] == ["contact", "dynamics", "plasticity"]
+    assert all(rec["effect_timings"][k] > 0 for k in rec["effects"])
+
+
+def test_scene_effects_switch_off():
+    """The same scene without plasticity rebounds elastically (no plastic strain, the bar flies back by
+    25 us: contact lasts about 2 L0 / c0 = 17.9 us); without contact the bar flies on rigidly (no wall
+    time in the effects, no strain, no wall quantities)."""
+    rec = _scene_run("scenes/taylor_bar/rkpm_scni.toml", drop=("plasticity",), t_end=25e-6)
+    assert rec["status"] == "ok", rec.get("error")
+    assert "plasticity" not in rec["effects"]
+    dyn = rec["dynamics"]
+    assert dyn["energies"]["plastic"] == 0.0 and dyn["eps_p_max"] == 0.0
+    assert np.mean(rec["history"]["kinetic"][-5:]) > 0.8 * dyn["energies"]["initial_kinetic"]  # rebound
+    rec = _scene_run("scenes/taylor_bar/rkpm_scni.toml", drop=("contact",), t_end=10e-6)
+    assert rec["status"] == "ok", rec.get("error")
+    assert "contact" not in rec["effects"] and "final_length" not in rec["quantities"]
+    dyn = rec["dynamics"]
+    assert dyn["eps_p_max"] == 0.0
+    np.testing.assert_allclose(rec["history"]["kinetic"], dyn["energies"]["initial_kinetic"], rtol=1e-9)

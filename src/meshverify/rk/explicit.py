@@ -692,6 +692,11 @@ def solve_explicit(ctx):
             "operators": {k: v for k, v in ops.info.items() if isinstance(v, int | float | str)},
         })
         frames = [(t, {"u": S @ uu, "velocity": S @ vv}) for t, uu, vv in traj.frames]
+        if opts["integration"] == "mscni" and plasticity is not None and opts["stabilization"] > 0.05:
+            ctx.notes.append(
+                f"mscni: the sub-cell stabilisation is linear elastic (alpha E = {opts['stabilization'] * mat.E:.3g}) "
+                "while the material flows plastically; on the Taylor bar alpha = 1 stiffens it badly (5 x 50: L_f "
+                "20.69 mm, R_f 5.16 mm against 21.49 / 7.33 with SCNI); alpha = 0.01 gives 21.49 / 7.25 mm at 10 x 100")
         ctx.notes.append(
             f"explicit RKPM ({opts['integration']}{', axisymmetric' if axisymmetric else ''}): {traj.steps} steps, "
             f"smallest dt {traj.dt:.4g} (stable step {traj.dt_critical:.4g}); energy balance drift "
