@@ -108,3 +108,28 @@ def test_a_swept_label_names_each_run():
                                        "UL + artificial viscosity", "TL tension"]
     assert runs[2].scene["effects"]["artificial_stress"] == {"epsilon": 0.3, "n": 4}
     assert "label" not in runs[0].swept and runs[4].scene["method"]["formulation"] == "total_lagrangian"
+
+
+def test_curves_never_mix_runs_that_differ_in_a_swept_key():
+    from meshverify.report.analysis import curve_key
+
+    study = study_from_dict({
+        "name": "mixed", "description": "", "duration": "", "norms": ["l2"],
+        "base": {"problem": {"name": "poisson_sine"}, "nodes": {"kind": "perturbed", "spacing": 0.25}},
+        "sweep": {"methods": [{"name": "rkpm", "integration": "scni"},
+                              {"name": "rkpm", "integration": "scni", "support": 3.0}],
+                  "product": {"nodes.spacing": [0.25, 0.125], "nodes.jitter": [0.0, 0.2]}}})
+    # two methods that differ only in support get their own labels
+    assert sorted({r.label for r in study.runs}) == ["rkpm-scni support=3.0", "rkpm-scni support=None"]
+    table = pd.DataFrame([{"label": r.label, "h": r.scene["nodes"]["spacing"], **r.swept} for r in study.runs])
+    keys = curve_key(table)
+    assert keys.nunique() == 4 and (keys.value_counts() == 2).all()  # 2 labels x 2 jitters, 2 levels each
+    assert "rkpm-scni support=3.0 nodes.jitter=0.2" in set(keys)
+
+
+def test_an_expected_rate_for_no_curve_is_refused_at_load():
+    data = json.loads(json.dumps(SMALL))
+    data["expected_rates"] = {"fem-P3": {"l2": 2.0}}
+    with pytest.raises(SceneError) as err:
+        study_from_dict(data)
+    assert str(err.value).startswith("expected_rates.fem-P3 = {'l2': 2.0} names no curve of this study (a typo?)")

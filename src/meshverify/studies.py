@@ -176,18 +176,40 @@ def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool
     study = Study(name, values["description"], values["kind"], values["duration"], tuple(values["norms"]),
                   tuple(values["error_levels"]), base, tuple(methods), product, zipped,
                   dict(values["expected_rates"]), source)
-    return _with_runs(study)
+    study = _with_runs(study)
+    labels = {r.label for r in study.runs}
+    for key in study.expected_rates:
+        if key not in labels:
+            raise SceneError(f"expected_rates.{key}", study.expected_rates[key], sorted(labels),
+                             "names no curve of this study (a typo?)")
+    return study
+
+
+def _method_labels(methods: list[dict[str, Any]]) -> list[str]:
+    """Each method table's label; tables that would share one (two RKPM SCNI that differ only in
+    support) get the keys in which they differ appended, so their runs never merge into one curve."""
+    labels = [method_label(m) for m in methods]
+    for label in set(labels):
+        group = [i for i, lab in enumerate(labels) if lab == label and not methods[i].get("label")]
+        if len(group) < 2:
+            continue
+        keys = sorted({k for i in group for k in methods[i]} - {"name", "label"})
+        differ = [k for k in keys if len({json.dumps(methods[i].get(k), sort_keys=True) for i in group}) > 1]
+        for i in group:
+            labels[i] = label + "".join(f" {k}={methods[i].get(k)}" for k in differ)
+    return labels
 
 
 def expand_runs(study: Study) -> list[Run]:
     """All runs of the study, each scene validated (errors name the run and the key)."""
     method_list = list(study.methods) or [None]
+    method_labels = dict(zip(range(len(method_list)), _method_labels(list(study.methods)), strict=False))
     prod_keys = list(study.product)
     prod_vals = list(itertools.product(*study.product.values())) if prod_keys else [()]
     zip_keys = list(study.zip)
     zip_vals = list(zip(*study.zip.values(), strict=True)) if zip_keys else [()]
     runs = []
-    for m, pv, zv in itertools.product(method_list, prod_vals, zip_vals):
+    for (mi, m), pv, zv in itertools.product(enumerate(method_list), prod_vals, zip_vals):
         scene = copy.deepcopy(study.base)
         swept: dict[str, Any] = {}
         if m is not None:  # the method's label is the table's `label` column
@@ -199,7 +221,7 @@ def expand_runs(study: Study) -> list[Run]:
                 continue
             _set_dotted(scene, k, v)
             swept[k] = v
-        label = label or method_label(m if m is not None else scene.get("method", {}))
+        label = label or (method_labels[mi] if m is not None else method_label(scene.get("method", {})))
         scene.setdefault("name", f"{study.name}-{len(runs)}")
         try:
             validated = scene_from_dict(scene)

@@ -125,10 +125,20 @@ def ok_rows(df: pd.DataFrame) -> pd.DataFrame:
 
 
 def curve_key(df: pd.DataFrame) -> pd.Series:
-    """One curve per label; when a study mixes problems, per "label (problem)"."""
+    """One curve per label; when a study mixes problems, per "label (problem)"; and per value of
+    every swept key (a dotted column, e.g. ``nodes.jitter``) that takes more than one value at the
+    same h within a curve: such runs are different node sets or models, not levels of one
+    refinement, so no rate is ever fitted through them together. (A key zipped with the spacing,
+    one value per level, does not split the curve.)"""
     label = df["label"].astype(str) if "label" in df.columns else pd.Series("run", index=df.index)
     if "problem" in df.columns and df["problem"].nunique(dropna=True) > 1:
-        return label + " (" + df["problem"].astype(str) + ")"
+        label = label + " (" + df["problem"].astype(str) + ")"
+    if "h" not in df.columns or df.empty:
+        return label
+    for col in [c for c in df.columns if "." in str(c) and c != "nodes.spacing"]:
+        values = df[col].astype(str)
+        if values.groupby([label, df["h"]]).nunique().max() > 1:
+            label = label + f" {col}=" + values
     return label
 
 
