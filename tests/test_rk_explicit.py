@@ -215,3 +215,15 @@ def test_confined_elastic_impact(integration):
     assert traj.energy_drift < 5e-3
     assert r["energies"]["kinetic"] > 0.9 * r["energy0"]
     assert np.all(traj.history["top_vz"][-5:] > 0)  # the bar flies back
+
+
+def test_over_large_step_is_stopped():
+    """A fixed step 5x the engine's stable step (its Gershgorin bound, 4.91e-8 s here) is stopped by the
+    monitor (stability monitor or an inverted point, both SolveError naming the step ratio), never NaNs.
+    Measured: the bound is conservative for RK's wide stencils: SCNI still runs at 3x (balance drift
+    1.4 %) and is stopped at 4x (step 10) and 6x (det F < 0 at step 5)."""
+    from meshverify.errors import SolveError
+    from meshverify.rk.explicit import bar_impact_rk
+
+    with pytest.raises(SolveError, match="times the stable step"):
+        bar_impact_rk(v0=10.0, n_r=5, contact=WALL, t_end=20e-6, dt=5 * 4.9e-8, opts={"integration": "scni"})
