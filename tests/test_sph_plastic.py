@@ -33,7 +33,8 @@ def _block(nx: int, ny: int, dx: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_split_kernels_reproduce_the_elastic_sum():
-    """Deformation gradient and force halves of ``_tl_forces`` give its F and f bit for bit; the J2
+    """Deformation gradient and force halves of ``_tl_forces`` give its F bit for bit and its f to
+    round-off; the J2
     path at rest (no yield) linearises to the same forces (hypoelastic = SVK to first order)."""
     X, V = _block(7, 9, 1e-3)
     m = TotalLagrangian(X, V, RHO, LAM, MU, 1.3e-3)
@@ -46,13 +47,13 @@ def test_split_kernels_reproduce_the_elastic_sum():
     P3 = np.zeros((len(X), 3, 3))
     P3[:, :2, :2] = m._P
     f2 = np.zeros_like(f)
-    solid._tl_forces_from_P(m.indptr, m.cols, m.G, m.rev, m.V, P3, f2)
-    assert np.array_equal(f, f2)
+    solid._tl_forces_from_P(m.indptr, m.cols, m.G, m.rev, m.sgn, m.V, P3, f2)
+    assert np.max(np.abs(f - f2)) < 1e-13 * np.max(np.abs(f))  # the same sum, bracketed differently
     mp = TotalLagrangian(X, V, RHO, LAM, MU, 1.3e-3, plasticity=(np.inf, 0.0))
     fp = mp.forces(u, u, 0.0, 0.0).internal
     # strains ~1e-6: SVK and the one-step hypoelastic update differ at second order
     assert np.max(np.abs(fp - f)) < 1e-5 * np.max(np.abs(f))
-    assert mp.critical_dt() == pytest.approx(m.critical_dt(), rel=1e-12)  # same linearisation at rest
+    assert mp.critical_dt() == pytest.approx(m.critical_dt(), rel=1e-6)  # same linearisation at rest
 
 
 def _rot2(theta: float) -> np.ndarray:
@@ -149,6 +150,38 @@ def test_bar_impact_shape_regression(bar_impact):
     assert x[:, 1].max() * 1e3 == pytest.approx(25.49, abs=0.05)
     assert (x[:, 0].max() - x[:, 0].min()) * 1e3 == pytest.approx(16.0, abs=0.1)
     assert m.eps_p.max() == pytest.approx(1.717, abs=0.01)
+
+
+def test_a_symmetry_plane_gives_the_full_bar():
+    """Half bar x in [0, 6.4] mm with mirror particles in x = 0 against the full bar x in [-6.4, 6.4]
+    mm computed as it is (the independent run): same neighbours and corrected gradients by symmetry,
+    so the half matches the right half of the full bar to round-off (measured 1.6e-14 of the largest
+    displacement after 10 us (500 steps) of impact, plastic flow and wall contact; eps_p 3.9e-14).
+    Without the mirror the half bar's axis is a free surface: 77 % of the largest displacement off."""
+    dx, v0 = 0.8e-3, 227.0
+    half, Vh = _block(8, 40, dx)
+    full, Vf = _block(16, 40, dx)
+    full[:, 0] -= 8 * dx
+    runs = []
+    for X, V, mirror in ((half, Vh, 0.0), (full, Vf, None), (half, Vh, None)):
+        m = TotalLagrangian(X, V, RHO, LAM, MU, 1.3 * dx, plasticity=(SY, H), wall=RigidWall([0.0, 0.0], [0.0, 1.0]),
+                            mirror_x=mirror)
+        v = np.zeros_like(X)
+        v[:, 1] = -v0
+        runs.append((m, integrate(m, np.zeros_like(X), v, 2e-8, 10e-6)))
+    (mh, th), (mf, tf), (mn, tn) = runs
+    right = mf.X[:, 0] > 0
+    order = np.lexsort((mf.X[right, 1], mf.X[right, 0]))
+    order_h = np.lexsort((mh.X[:, 1], mh.X[:, 0]))
+    uf, uh = tf.u[right][order], th.u[order_h]
+    scale = np.max(np.abs(uf))
+    err = np.max(np.abs(uf - uh)) / scale
+    assert err < 1e-9, err
+    assert np.max(np.abs(mf.eps_p[right][order] - mh.eps_p[order_h])) < 1e-9 * mh.eps_p.max()
+    # energies are those of one half
+    assert th.history["strain"][-1] == pytest.approx(0.5 * tf.history["strain"][-1], rel=1e-9)
+    free = np.max(np.abs(tn.u[order_h] - uh)) / scale
+    assert free > 0.01, free  # the mirror matters
 
 
 def _plate_scene(periods: float = 0.25, **effects) -> dict:

@@ -67,6 +67,22 @@ def _probe_functions(problem, X: np.ndarray, body: np.ndarray):
     return probes
 
 
+def _symmetry_plane(problem) -> float | None:
+    """x of the problem's symmetry plane, or None: ``problem.symmetry_x`` if it says, else x = 0 for a
+    problem with an ``axisymmetric`` option run in plane strain (its axis becomes a symmetry plane,
+    e.g. the plane-strain half plate of the Taylor bar). SPH is plane strain: an axisymmetric run is
+    an error."""
+    sym = getattr(problem, "symmetry_x", None)
+    params = getattr(problem, "params", {}) or {}
+    if "axisymmetric" in params:
+        if params["axisymmetric"]:
+            raise SceneError("problem.axisymmetric", True, "false (the plane-strain variant)",
+                             "is not available with method 'sph', which is plane strain")
+        if sym is None:
+            sym = 0.0
+    return None if sym is None else float(sym)
+
+
 def _solid_effects(ctx: RunContext, effects: dict, ul: bool):
     """The total-Lagrangian solid effects the scene declares: (yield_stress, hardening) or None, and a
     RigidWall or None. Plasticity is plane-strain J2 (``meshverify.solid.j2``)."""
@@ -137,7 +153,7 @@ def solve(ctx: RunContext) -> ParticleSolution:
         else:
             model = TotalLagrangian(X, ps.volume, mat.rho, mat.lam, mat.mu, h, options["kernel"], box,
                                     S0=sigma0 * np.eye(2), gradient=options["gradient"], plasticity=plastic,
-                                    wall=wall, effect=ctx.effect)
+                                    wall=wall, effect=ctx.effect, mirror_x=_symmetry_plane(problem))
     constraints = []
     for bc in problem.dynamic_conditions():
         if bc.kind == "velocity":

@@ -130,28 +130,30 @@ def _tl_defgrad(indptr, cols, G, V, u, F_out):
 
 
 @njit(cache=True, inline="always")
-def _tl_force_of(i, indptr, cols, G, rev, V, P, f_out):
+def _tl_force_of(i, indptr, cols, G, rev, sgn, V, P, f_out):
     f0, f1 = 0.0, 0.0
     for k in range(indptr[i], indptr[i + 1]):
         j = cols[k]
         r = rev[k]
         a0, a1 = G[k, 0], G[k, 1]
         b0, b1 = G[r, 0], G[r, 1]
-        f0 += V[j] * (P[i, 0, 0] * a0 + P[i, 0, 1] * a1 - P[j, 0, 0] * b0 - P[j, 0, 1] * b1)
+        f0 += V[j] * (P[i, 0, 0] * a0 + P[i, 0, 1] * a1 - sgn[k] * (P[j, 0, 0] * b0 + P[j, 0, 1] * b1))
         f1 += V[j] * (P[i, 1, 0] * a0 + P[i, 1, 1] * a1 - P[j, 1, 0] * b0 - P[j, 1, 1] * b1)
     f_out[i, 0] = V[i] * f0
     f_out[i, 1] = V[i] * f1
 
 
 @njit(parallel=True, cache=True)
-def _tl_forces_from_P(indptr, cols, G, rev, V, P, f_out):
-    """f_i = V_i sum_j V_j (P_i G_ij - P_j G_ji) with the in-plane block of P (n, 3, 3); f_out (n, 2)."""
+def _tl_forces_from_P(indptr, cols, G, rev, sgn, V, P, f_out):
+    """f_i = V_i sum_j V_j (P_i G_ij - S_ij P_j G_ji) with the in-plane block of P (n, 3, 3), S_ij =
+    diag(sgn_ij, 1) (sgn = -1 on the pairs with a mirror image, see ``TotalLagrangian``); f_out (n, 2)."""
     for i in prange(len(V)):
-        _tl_force_of(i, indptr, cols, G, rev, V, P, f_out)
+        _tl_force_of(i, indptr, cols, G, rev, sgn, V, P, f_out)
 
 
 @njit(cache=True, error_model="numpy")
-def _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p, dis_c, scratch):
+def _tl_plastic_block(b, indptr, cols, G, sgn, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p, dis_c,
+                      scratch):
     """Particles of block b: F_c from u (as ``_tl_defgrad``), the J2 update from (F_p, sig, ep), the
     accumulated dissipation; returns the block's stored elastic energy sum V J sigma:C^-1:sigma / 2."""
     n = len(V)
@@ -162,7 +164,7 @@ def _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, 
         F00, F01, F10, F11 = 1.0, 0.0, 0.0, 1.0
         for k in range(indptr[i], indptr[i + 1]):
             j = cols[k]
-            d0, d1 = V[j] * (u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
+            d0, d1 = V[j] * (sgn[k] * u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
             F00 += d0 * G[k, 0]
             F01 += d0 * G[k, 1]
             F10 += d1 * G[k, 0]
@@ -182,8 +184,8 @@ def _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, 
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def _tl_plastic_forces(indptr, cols, G, rev, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p, dis_c,
-                       f_out):
+def _tl_plastic_forces(indptr, cols, G, rev, sgn, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p,
+                       dis_c, f_out):
     """Total-Lagrangian J2 step (plane strain): deformation gradients F_c (n, 3, 3) from u, the shared
     point update (``meshverify.solid.j2.j2_point``) from the state (F_p, sig, ep) at t_n (sig and ep
     overwritten with t_n+1; they come in as copies of the state at t_n), P (n, 3, 3), dissipation D
@@ -196,18 +198,18 @@ def _tl_plastic_forces(indptr, cols, G, rev, V, u, F_p, F_c, sig, ep, lam, mu, s
     if nblk <= 16:
         scratch = np.empty((9, 3, 3))
         for b in range(nblk):
-            total += _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D,
+            total += _tl_plastic_block(b, indptr, cols, G, sgn, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D,
                                        dis_p, dis_c, scratch)
         for i in range(n):
-            _tl_force_of(i, indptr, cols, G, rev, V, P, f_out)
+            _tl_force_of(i, indptr, cols, G, rev, sgn, V, P, f_out)
         return total
     w = np.empty(nblk)
     for b in prange(nblk):
         scratch = np.empty((9, 3, 3))
-        w[b] = _tl_plastic_block(b, indptr, cols, G, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p,
+        w[b] = _tl_plastic_block(b, indptr, cols, G, sgn, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p,
                                  dis_c, scratch)
     for i in prange(n):
-        _tl_force_of(i, indptr, cols, G, rev, V, P, f_out)
+        _tl_force_of(i, indptr, cols, G, rev, sgn, V, P, f_out)
     for b in range(nblk):
         total += w[b]
     return total
@@ -441,25 +443,35 @@ class TotalLagrangian(_Base):
     """
 
     def __init__(self, X, V, rho0, lam, mu, h, kernel="cubic_spline", box=None, S0=None, gradient="corrected",
-                 plasticity=None, wall=None, effect=None):
+                 plasticity=None, wall=None, effect=None, mirror_x=None):
         super().__init__(X, V, rho0, lam, mu, h, kernel, box)
         self.S0 = np.zeros((2, 2)) if S0 is None else np.asarray(S0, float)
         self.dim = self.X.shape[1]
-        pairs = find_pairs(self.X, self.X, sph_support(kernel) * self.h, boxsize=tuple(self.box) if box else None)
-        self.indptr, self.cols = pairs.indptr, pairs.cols
-        rel = self.X[pairs.rows] - self.X[pairs.cols]
-        if self.periodic:
-            rel -= self.box * np.rint(rel / self.box)
-        W, dWdr = sph_kernel(kernel, pairs.dist, self.h, self.dim)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            dW = np.where(pairs.dist[:, None] > 0, dWdr[:, None] * rel / pairs.dist[:, None], 0.0)
-        if gradient == "corrected":
-            vdw = self.V[pairs.cols][:, None] * dW
-            A = np.add.reduceat((-rel)[:, :, None] * vdw[:, None, :], self.indptr[:-1], axis=0)  # (n, 2, 2)
-            Ainv_T = np.swapaxes(np.linalg.inv(A), 1, 2)
-            dW = np.einsum("kab,kb->ka", Ainv_T[pairs.rows], dW)
-        self.G = np.ascontiguousarray(dW)
-        self.rev = _reverse(self.indptr, pairs.rows, pairs.cols)
+        self.mirror_x = None if mirror_x is None else float(mirror_x)
+        if self.mirror_x is not None:
+            if self.dim != 2 or self.periodic:
+                raise ValueError("a symmetry plane (mirror_x) needs a 2D, non-periodic particle set")
+            if plasticity is None:  # the mirror pairs live in the J2 loop: elastic = hypoelastic there
+                plasticity = (np.inf, 0.0)
+            self._mirror_pairs(kernel, gradient)
+        else:
+            pairs = find_pairs(self.X, self.X, sph_support(kernel) * self.h,
+                               boxsize=tuple(self.box) if box else None)
+            self.indptr, self.cols = pairs.indptr, pairs.cols
+            rel = self.X[pairs.rows] - self.X[pairs.cols]
+            if self.periodic:
+                rel -= self.box * np.rint(rel / self.box)
+            W, dWdr = sph_kernel(kernel, pairs.dist, self.h, self.dim)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                dW = np.where(pairs.dist[:, None] > 0, dWdr[:, None] * rel / pairs.dist[:, None], 0.0)
+            if gradient == "corrected":
+                vdw = self.V[pairs.cols][:, None] * dW
+                A = np.add.reduceat((-rel)[:, :, None] * vdw[:, None, :], self.indptr[:-1], axis=0)  # (n, 2, 2)
+                Ainv_T = np.swapaxes(np.linalg.inv(A), 1, 2)
+                dW = np.einsum("kab,kb->ka", Ainv_T[pairs.rows], dW)
+            self.G = np.ascontiguousarray(dW)
+            self.rev = _reverse(self.indptr, pairs.rows, pairs.cols)
+            self.sgn = np.ones(len(self.cols))
         n, d = len(self.X), self.dim
         self._f, self._F, self._P = np.zeros((n, d)), np.zeros((n, d, d)), np.zeros((n, d, d))
         self._dt_crit: float | None = None
@@ -472,6 +484,40 @@ class TotalLagrangian(_Base):
         self.wall = wall
         if wall is not None:  # only then does the integrator see a post-drift constraint
             self.post_drift = self._post_drift
+
+    def _mirror_pairs(self, kernel: str, gradient: str) -> None:
+        """Pairs with the particles and with their mirror images X' = (2 x_s - X_0, X_1) in the plane
+        x = x_s (a symmetry plane): a mirror neighbour j' carries u_j' = (-u_j0, u_j1) and P_j' = M P_j M,
+        M = diag(-1, 1). ``cols`` index real particles, ``sgn`` (nnz,) is -1 on mirror pairs, and
+        ``rev`` maps (i, j') to (j, i'), so the force sum stays -dU/du of the real particles' energy:
+        f_i = V_i sum_k V_j (P_i G_k - S_k P_j G_rev(k)), S_k = M on mirror pairs."""
+        radius = sph_support(kernel) * self.h
+        Xm = self.X.copy()
+        Xm[:, 0] = 2.0 * self.mirror_x - Xm[:, 0]
+        real, mirr = find_pairs(self.X, self.X, radius), find_pairs(self.X, Xm, radius)
+        rows = np.concatenate([real.rows, mirr.rows])
+        cols = np.concatenate([real.cols, mirr.cols])
+        dist = np.concatenate([real.dist, mirr.dist])
+        flag = np.concatenate([np.zeros(len(real.rows), np.int64), np.ones(len(mirr.rows), np.int64)])
+        order = np.argsort(rows, kind="stable")
+        rows, cols, dist, flag = rows[order], cols[order], dist[order], flag[order]
+        n = len(self.X)
+        self.indptr = np.zeros(n + 1, np.int64)
+        self.indptr[1:] = np.cumsum(np.bincount(rows, minlength=n))
+        self.cols = np.ascontiguousarray(cols)
+        rel = self.X[rows] - np.where(flag[:, None] == 1, Xm[cols], self.X[cols])
+        W, dWdr = sph_kernel(kernel, dist, self.h, 2)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            dW = np.where(dist[:, None] > 0, dWdr[:, None] * rel / dist[:, None], 0.0)
+        if gradient == "corrected":
+            vdw = self.V[cols][:, None] * dW
+            A = np.add.reduceat((-rel)[:, :, None] * vdw[:, None, :], self.indptr[:-1], axis=0)
+            dW = np.einsum("kab,kb->ka", np.swapaxes(np.linalg.inv(A), 1, 2)[rows], dW)
+        self.G = np.ascontiguousarray(dW)
+        key = (rows * n + cols) * 2 + flag
+        srt = np.argsort(key)
+        self.rev = srt[np.searchsorted(key[srt], (cols * n + rows) * 2 + flag)].astype(np.int64)
+        self.sgn = np.where(flag == 1, -1.0, 1.0)
 
     # ---- J2 plasticity -------------------------------------------------------------------------
     def _init_plasticity(self, yield_stress: float, hardening: float) -> None:
@@ -506,7 +552,7 @@ class TotalLagrangian(_Base):
         np.copyto(self._ep_c, self._ep_p)
         sy, hard = self.plasticity
         self._elastic_c = float(_tl_plastic_forces(
-            self.indptr, self.cols, self.G, self.rev, self.V, u, self._Fp, self._Fc, self._sig_c, self._ep_c,
+            self.indptr, self.cols, self.G, self.rev, self.sgn, self.V, u, self._Fp, self._Fc, self._sig_c, self._ep_c,
             self.lam, self.mu, sy, hard, self._P3, self._D, self._dis_p, self._dis_c, self._f))
         self._F[:] = self._Fc[:, :2, :2]
         self._P[:] = self._P3[:, :2, :2]
@@ -569,14 +615,20 @@ class TotalLagrangian(_Base):
         return np.einsum("nab,ncb->nac", P, F) / J[:, None, None]
 
     def _elastic_forces(self, u):
-        """Internal forces of the elastic (St Venant-Kirchhoff) model at u, a copy (n, dim); its
-        linearisation at u = 0 is that of the J2 update at rest, so it serves the stable step of both
-        without touching the plastic state."""
+        """Internal forces at u of the elastic model, a new array (n, dim): St Venant-Kirchhoff, or with
+        plasticity one hypoelastic step from rest (no yield) on scratch arrays, so that the stable
+        step never touches the plastic state."""
         if self.plasticity is None:
             return self.forces(u, u, 0.0, 0.0).internal
-        _tl_forces(self.indptr, self.cols, self.G, self.rev, self.V, np.ascontiguousarray(u), self.lam, self.mu,
-                   self.S0, self._f, self._F, self._P)
-        return self._f.copy()
+        n = len(self.X)
+        sig = np.zeros((n, 3, 3))
+        sig[:, :2, :2] = self.S0
+        f = np.zeros((n, 2))
+        _tl_plastic_forces(self.indptr, self.cols, self.G, self.rev, self.sgn, self.V, np.ascontiguousarray(u),
+                           np.broadcast_to(np.eye(3), (n, 3, 3)).copy(), np.zeros((n, 3, 3)), sig, np.zeros(n),
+                           self.lam, self.mu, np.inf, 0.0, np.zeros((n, 3, 3)), np.zeros(n), np.zeros(n),
+                           np.zeros(n), f)
+        return f
 
     def critical_dt(self, free: np.ndarray | None = None) -> float:
         """2 / omega_max, omega_max^2 the largest eigenvalue of M^-1 K (K the stiffness at u = 0)
