@@ -336,10 +336,13 @@ class TotalLagrangianSolid:
             from ..errors import SolveError
 
             p = int(np.argmin(self.J))
-            raise SolveError(f"explicit solid: the deformation gradient at point {p} (reference "
-                             f"{self.ops.points[p].tolist()}) has det F = {self.J[p]:.3g} <= 0 at t = {t:.4g}: "
-                             f"the mesh turned inside out (the step dt = {dt:.4g} is {dt / self._dt_crit:.3g} times "
-                             f"the stable step {self._dt_crit:.4g} of the previous state, or a spurious mode)")
+            ratio = dt / self._dt_crit
+            hint = ("set effects.dynamics.cfl below 1 (or remove effects.dynamics.dt)" if ratio > 1 else
+                    "the step is stable, so a spurious (zero-energy) mode or the material turned it over")
+            raise SolveError(f"explicit run stopped: the deformation gradient at point {p} (reference "
+                             f"{self.ops.points[p].tolist()}) has det F = {self.J[p]:.3g} <= 0 at t = {t:.4g}, the "
+                             f"mesh turned inside out; the time step dt = {dt:.4g} is {ratio:.3g} times the stable "
+                             f"step {self._dt_crit:.4g} of the previous state: {hint}")
         if self._groups is not None:
             Jbar = np.bincount(self._groups, weights=self.w * self.J) / self._wg
             Jbar_q = Jbar[self._groups]
