@@ -1,0 +1,85 @@
+"""Every registered method against every registered problem at defaults (issue 13, case 9).
+
+Hard because nobody chose the pair: a method meeting a problem it was not written for (a 1D bar,
+a free body, a problem without an exact solution, an explicit-only problem) must either run and
+give finite numbers or be refused with a message that names the cause and a fix. The scene is
+what a new user would write: the problem and the method by name, a coarse grid (h = the
+domain's smallest extent / 8) and ``[effects] dynamics = {}`` when the pair can only run
+explicitly. Criterion: PASS when the run is finite and ok and its worst relative error (energy
+or L2 norm, and each quantity against its reference) is at most 25 % on that coarse grid;
+DEGRADED above (the number is that error); DIAGNOSED when refused at load or stopped with a
+diagnosis; FAIL when silent (a NaN quantity with status ok, a traceback, past 300 s).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from ...errors import MeshverifyError
+from ..registry import Case, CaseRun, Judgement, Outcome, register_case
+from ._common import label_of
+
+BOUND = 0.25
+QUICK = ("bar_1d", "patch_linear", "plate_tension", "timoshenko_beam")
+
+
+def _problems() -> tuple[str, ...]:
+    from ...problems import available
+
+    return tuple(sorted(available()))
+
+
+def _spacing_and_explicit(problem: str, method) -> tuple[float, bool]:
+    from ...problems import get_problem_class, make_problem
+
+    cls = get_problem_class(problem)
+    try:
+        spacing = make_problem(problem).domain.min_extent / 8.0
+    except MeshverifyError:  # a problem that needs parameters (manufactured): refused at load
+        spacing = 0.125
+    p_an = set(getattr(cls, "analyses", {"static"}))
+    m_an = set(getattr(method, "analyses", {"static"}))
+    explicit = "static" not in (p_an & m_an) and "explicit" in (p_an & m_an)
+    return float(spacing), explicit
+
+
+def expand(levels: Sequence[str], quick: bool) -> list[CaseRun]:
+    from ...methods import available_methods
+
+    runs = []
+    for name, method in sorted(available_methods().items()):
+        for problem in levels:
+            spacing, explicit = _spacing_and_explicit(problem, method)
+            scene = {"problem": {"name": problem}, "method": {"name": name},
+                     "nodes": {"kind": "grid", "spacing": spacing}, "outputs": {"vtu": False}}
+            if explicit:
+                scene["effects"] = {"dynamics": {}}
+            runs.append(CaseRun(label_of({"name": name}), problem, scene, budget=300.0))
+    return runs
+
+
+def judge(o: Outcome, outcomes: list[Outcome]) -> Judgement:
+    rec = o.record
+    worst, what = 0.0, "no error norm or quantity to compare (finite and ok)"
+    errs = rec.get("errors") or {}
+    for norm in ("energy", "l2"):
+        if norm in errs:
+            worst, what = float(errs[norm]), f"relative {norm} error"
+            break
+    for name, q in (rec.get("quantities") or {}).items():
+        r = q.get("rel_error")
+        if r is not None and math.isfinite(r) and abs(r) > worst:
+            worst, what = abs(float(r)), f"{name} relative error"
+    verdict = "PASS" if worst <= BOUND else "DEGRADED"
+    return Judgement(verdict, worst, "error", BOUND, f"worst: {what} {worst:.3g} (bound {BOUND:g})")
+
+
+register_case(Case(
+    name="every_method", title="Every method against every problem at defaults",
+    hard="pairs nobody chose: a method on a problem it was not written for must run or be refused with a diagnosis",
+    knob="problem", levels=_problems(), quick_levels=QUICK,
+    criterion=f"finite, ok and worst relative error (norm or quantity) <= {BOUND:g} on a coarse grid (h = "
+              "smallest extent / 8): PASS; above: DEGRADED; refused at load or stopped with a message: DIAGNOSED",
+    expand=expand, judge=judge, measure="error",
+    duration="full: about 2 min; --quick: 20 s"))

@@ -1,0 +1,186 @@
+"""`meshverify stability`: verdicts reached by real cases, broken methods classed FAIL, and the
+numbers issue 13 asks for (locking factors, the support diagnosis, scale invariance).
+
+Every test runs a few small scenes through the suite's own path (``stability.suite.execute``:
+the study machinery, cached in tmp_path) and judges them with the case's own criterion.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from meshverify.methods import Method, _METHODS, get_method, register_method
+from meshverify.solution import ParticleSolution, Solution
+from meshverify.stability import available_cases, get_case
+from meshverify.stability.cases import c2_incompressibility as inc
+from meshverify.stability.cases import c3_small_support as sup
+from meshverify.stability.registry import CaseRun
+from meshverify.stability.suite import execute, verdict_rows
+from meshverify.stability.verdict import nonfinite_paths, screen
+
+
+def _run(case_name, runs, tmp_path, follow=False):
+    case = get_case(case_name)
+    outcomes = execute(runs, tmp_path)
+    if follow and case.follow_up is not None:
+        latest = outcomes
+        for _ in range(5):
+            extra = [x for o in latest for x in case.follow_up(o)]
+            if not extra:
+                break
+            latest = execute(extra, tmp_path)
+            outcomes += latest
+    return {(r["label"], r["level"], r["tag"]): r for r in verdict_rows(case, outcomes)}
+
+
+def test_registry_lists_the_cases_with_their_levels():
+    cases = available_cases()
+    for name in ("every_method", "locking_cooks", "locking_beam", "small_support", "explicit_cfl", "explicit_dt",
+                 "scale", "spurious_modes"):
+        c = cases[name]
+        assert set(c.quick_levels) <= set(c.levels), name  # quick is a subset of the full knob
+
+
+def test_nonfinite_paths_finds_nan_deep_in_a_record_but_not_in_its_inputs():
+    rec = {"scene": {"x": math.nan}, "errors": {"l2": 0.1}, "history": {"kinetic": [0.0, 1.0, math.inf]},
+           "dynamics": {"energy_drift": math.nan}}
+    assert sorted(nonfinite_paths(rec)) == ["dynamics.energy_drift", "history.kinetic[2]"]
+    assert screen({"status": "ok", "quantities": {"q": {"value": None}}}, None)[0] == "FAIL"
+    assert screen({"status": "ok", "timings": {"total": 10.0}}, 5.0)[0] == "FAIL"
+    assert screen({"status": "failed", "error": "ValueError: negative index"}, None)[0] == "FAIL"
+    assert screen({"status": "failed", "error": "RK moment matrix is singular"}, None)[0] == "DIAGNOSED"
+
+
+# ---- each verdict reached by a real case ------------------------------------------------------
+
+def test_spurious_modes_gauss_passes_and_dni_is_degraded_with_its_slope(tmp_path):
+    """Free square h = 0.2 -> 0.1: r_min of DNI falls (slope ~ 1.6, theory 2 asymptotically),
+    Gauss (order 4) stays at ~1 (slope ~ 0)."""
+    runs = [r for r in get_case("spurious_modes").expand((0.1,), True)
+            if r.label in ("rkpm-gauss-o4", "rkpm-dni")]
+    rows = _run("spurious_modes", runs, tmp_path)
+    gauss, dni = rows[("rkpm-gauss-o4", "0.1", "")], rows[("rkpm-dni", "0.1", "")]
+    assert gauss["verdict"] == "PASS" and abs(gauss["value"]) < 0.1
+    assert dni["verdict"] == "DEGRADED" and dni["value"] > 1.0
+
+
+def test_cfl_above_one_is_diagnosed_at_load_and_dt_above_the_stable_step_by_the_monitor(tmp_path):
+    runs = [r for r in get_case("explicit_cfl").expand((0.5, 1.5), True) if r.label == "pd-bond"]
+    rows = _run("explicit_cfl", runs, tmp_path)
+    assert rows[("pd-bond", "0.5", "")]["verdict"] == "PASS"
+    load = rows[("pd-bond", "1.5", "")]
+    assert load["verdict"] == "DIAGNOSED" and "effects.dynamics.cfl" in load["message"] and load["run_id"] is None
+    runs = [r for r in get_case("explicit_dt").expand((5.0,), True) if r.label == "pd-bond"]
+    rows = _run("explicit_dt", runs, tmp_path, follow=True)
+    run = rows[("pd-bond", "5.0", "")]
+    assert run["verdict"] == "DIAGNOSED" and "stable step" in run["message"] and run["run_id"] is not None
+
+
+# ---- broken methods are FAIL ------------------------------------------------------------------
+
+class _NaNAt(Solution):
+    """A wrapped solution whose value at one point is NaN (a method that returns NaN in one quantity)."""
+
+    def __init__(self, inner: Solution, point: np.ndarray):
+        self.inner, self.point = inner, point
+        self.method, self.n_components = "broken-nan", inner.n_components
+
+    nodes = property(lambda self: self.inner.nodes)
+    values = property(lambda self: self.inner.values)
+
+    def evaluate(self, x):
+        u = np.array(self.inner.evaluate(x), float)
+        u[np.all(np.isclose(x, self.point), axis=1)] = np.nan
+        return u
+
+    def gradient(self, x):
+        return self.inner.gradient(x)
+
+
+@pytest.fixture
+def broken_methods():
+    fem = get_method("fem")
+    register_method(Method("broken-nan", lambda ctx: _NaNAt(fem.solve(ctx), np.array([48.0, 52.0])), fem.options,
+                           description="test only: FEM with a NaN at the quantity's point"))
+
+    def ignore_step(ctx):
+        """'Integrates' at 5x the stable step with no monitor: finite, status ok, the energy blown up."""
+        x = np.linspace(0.005, 0.995, 100)[:, None]
+        return ParticleSolution("broken-step", x, 1e-3 * x, info={"steps": 11, "dt": 0.088, "dt_critical": 0.0176,
+                                                                   "dt_ratio": 5.0, "energy_drift": 3.0e20})
+
+    register_method(Method("broken-step", ignore_step, {}, effects=frozenset({"dynamics"}),
+                           dimensions=frozenset({1}), analyses=frozenset({"explicit"}), particles=True,
+                           description="test only: ignores the time-step limit"))
+    yield
+    _METHODS.pop("broken-nan", None)
+    _METHODS.pop("broken-step", None)
+
+
+def test_a_method_returning_nan_in_one_quantity_is_fail(tmp_path, broken_methods):
+    scene = inc._cooks(0.3, {"name": "broken-nan", "element": "P1"}, 8.0)
+    rows = _run("every_method", [CaseRun("broken-nan", "cooks_membrane", scene)], tmp_path)
+    row = rows[("broken-nan", "cooks_membrane", "")]
+    assert row["verdict"] == "FAIL", row["message"]
+    assert "uy_mid_right" in row["message"]
+
+
+def test_a_method_ignoring_the_time_step_limit_is_fail(tmp_path, broken_methods):
+    scene = {"problem": {"name": "bar_1d"}, "method": {"name": "broken-step"}, "nodes": {"spacing": 0.01},
+             "effects": {"dynamics": {"cfl": 0.5}}, "outputs": {"vtu": False, "norms": []}}
+    rows = _run("explicit_cfl", [CaseRun("broken-step", 0.5, scene)], tmp_path)
+    row = rows[("broken-step", "0.5", "")]
+    assert row["verdict"] == "FAIL" and "blow-up not stopped" in row["message"], row["message"]
+
+
+# ---- near-incompressibility: locking factors on plane-strain Cook's ----------------------------
+
+def test_locking_factor_p1_above_10_and_q2_below_2_on_plane_strain_cooks(tmp_path):
+    """u_y(48, 52) at nu = 0.4999 against 0.3, h = 2 (the full suite's h), reference FEM Q2
+    extrapolated from h = 2, 1, 0.5 per nu. Theory: P1 locks (error -> O(1) as nu -> 1/2), Q2
+    hardly (its error stays of the order of the nu = 0.3 error)."""
+    runs = [r for r in inc.expand_cooks((0.4999,), False)
+            if r.role == "reference" and r.tag.startswith("Q2") or r.label in ("fem-P1", "fem-Q2")]
+    rows = _run("locking_cooks", runs, tmp_path)
+    p1, q2 = rows[("fem-P1", "0.4999", "")], rows[("fem-Q2", "0.4999", "")]
+    assert p1["verdict"] == "DEGRADED" and p1["value"] > 10.0, p1["message"]
+    assert q2["value"] < 2.0, q2["message"]
+
+
+# ---- small supports: the diagnosis and its suggestion -----------------------------------------
+
+def test_support_105_quadratic_at_a_corner_is_diagnosed_with_a_suggested_support(tmp_path):
+    runs = [r for r in sup.expand((1.05,), True) if r.label == "rkpm-scni-q"]
+    outcomes = execute(runs, tmp_path)
+    row = {r["level"]: r for r in verdict_rows(get_case("small_support"), outcomes)}["1.05"]
+    assert row["verdict"] == "DIAGNOSED" and "moment matrix" in row["message"]
+    test = next(o for o in outcomes if o.run.role == "test")
+    assert sup.suggested_support(test) is not None and sup.suggested_support(test) > 1.05
+
+
+@pytest.mark.xfail(strict=True, reason="rk.shape._raise_singular suggests the factor that works at the single worst "
+                   "point only: at 1.05 x 1.05 = 1.1025 another point of the plate is singular (measured: the "
+                   "chain 1.05 -> 1.1025 -> 1.158 -> 1.216 stays DIAGNOSED); fix it there by testing the "
+                   "factor on every bad point")
+def test_the_suggested_support_then_passes(tmp_path):
+    runs = [r for r in sup.expand((1.05,), True) if r.label == "rkpm-scni-q"]
+    outcomes = execute(runs, tmp_path)
+    test = next(o for o in outcomes if o.run.role == "test")
+    follow = sup.follow_up(test)
+    rows = verdict_rows(get_case("small_support"), outcomes + execute(follow, tmp_path))
+    after = next(r for r in rows if r["tag"].startswith("suggested"))
+    assert after["verdict"] == "PASS", after["message"]
+
+
+# ---- scale invariance -------------------------------------------------------------------------
+
+@pytest.mark.parametrize("label", ["fem-P1", "rkpm-scni", "rkpm-gauss-o4"])
+def test_scale_invariance_to_1e8_for_fem_and_rkpm(tmp_path, label):
+    runs = [r for r in get_case("scale").expand(("E,P x 1e-6", "E,P x 1e6"), True) if r.label == label]
+    rows = _run("scale", runs, tmp_path)
+    for level in ("E,P x 1e-6", "E,P x 1e6"):
+        row = rows[(label, level, "")]
+        assert row["verdict"] == "PASS" and row["value"] <= 1e-8, row["message"]
