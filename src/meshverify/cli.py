@@ -321,6 +321,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=_cmd_report)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
+    from .stability.cli import add_parser as add_stability_parser
+
+    add_stability_parser(sub)
     sub.add_parser("effects", help="list the effects and the methods that support them").set_defaults(
         func=_cmd_effects)
     return p
