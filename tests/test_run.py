@@ -76,3 +76,18 @@ def test_near_incompressible_stays_finite_p1_locks_q2_does_not(base_scene):
     base_scene["method"]["element"] = "Q2"
     q2 = run_scene(scene_from_dict(base_scene))
     assert q2["quantities"]["tip_deflection"]["rel_error"] < 1e-3 and q2["errors"]["l2"] < 1e-3
+
+
+def test_two_clocks_split_the_run_and_add_up_to_its_total():
+    from meshverify.loader import scene_from_dict
+    from meshverify.run import run_scene
+
+    record = run_scene(scene_from_dict({"problem": {"name": "timoshenko_beam"}, "method": {"name": "rkpm"},
+                                        "nodes": {"spacing": 2.0}, "outputs": {"vtu": False}}))
+    cost, total = record["cost"], record["timings"]["total"]
+    assert cost["t_solution"] > 0 and cost["t_verify"] > 0 and cost["t_compile"] >= 0
+    # the rest of the total is the bookkeeping around the two clocks (loading the problem, the record)
+    rest = total - (cost["t_solution"] + cost["t_verify"] + cost["t_compile"])
+    assert 0 <= rest < 0.05 * total + 0.05
+    # the verification is timed apart: the post phase is in t_verify, not in t_solution
+    assert cost["t_verify"] >= record["timings"]["post"] - 1e-9 - cost["t_compile"]

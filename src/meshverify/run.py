@@ -11,6 +11,7 @@ import math
 import platform
 import time
 import traceback
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -152,9 +153,11 @@ def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
     record = _new_record(scene, problem, method, ctx)
     solution: Solution | None = None
     visual = None
+    clock = _Clocks()
     try:
-        solution = solve(ctx, method)
-        with ctx.phase("post"):
+        with clock("solution"):
+            solution = solve(ctx, method)
+        with clock("verify"), ctx.phase("post"):
             measure(record, ctx, solution)
             if scene.outputs.vtu:
                 points, cells = solution.visualisation()
@@ -168,7 +171,10 @@ def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
         record["status"] = "failed"
         record["error"] = f"{type(exc).__name__}: {exc}"
         record["traceback"] = traceback.format_exc()
+    finally:
+        clock.close()
     record["timings"] = {**ctx.timings, **ctx.effects_ran, "total": time.perf_counter() - t_start}
+    record["cost"] = clock.seconds()
     record["effects"] = sorted(ctx.effects_ran)
     record["effect_timings"] = dict(ctx.effects_ran)
     record["environment"] = {"python": platform.python_version(), "machine": platform.machine(),
@@ -176,6 +182,43 @@ def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
     if out is not None:
         write_outputs(Path(out), record, ctx, solution, visual)
     return record
+
+
+class _Clocks:
+    """The two clocks of a run, with compilation apart (issue 12): ``t_solution`` is what a user of
+    the method pays to get u (nodes, neighbours, shape functions, integration, assembly, solve,
+    declared effects), ``t_verify`` what verifying it costs (error norms, quantities, output
+    fields), both wall-clock seconds minus the numba compilation that happened inside them, which is
+    ``t_compile`` (measured by numba's own "numba:compile" events; imports are not separated)."""
+
+    def __init__(self) -> None:
+        from numba.core.event import TimingListener, install_listener
+
+        self._timer = TimingListener()
+        self._listening = install_listener("numba:compile", self._timer)
+        self._listening.__enter__()
+        self._wall = {"solution": 0.0, "verify": 0.0}
+        self._compiled = {"solution": 0.0, "verify": 0.0}
+
+    def _compile_so_far(self) -> float:
+        return self._timer.duration if self._timer.done else 0.0
+
+    @contextmanager
+    def __call__(self, name: str):
+        t0, c0 = time.perf_counter(), self._compile_so_far()
+        try:
+            yield
+        finally:
+            self._wall[name] += time.perf_counter() - t0
+            self._compiled[name] += self._compile_so_far() - c0
+
+    def close(self) -> None:
+        self._listening.__exit__(None, None, None)
+
+    def seconds(self) -> dict[str, float]:
+        return {"t_solution": self._wall["solution"] - self._compiled["solution"],
+                "t_verify": self._wall["verify"] - self._compiled["verify"],
+                "t_compile": sum(self._compiled.values())}
 
 
 def _new_record(scene: Scene, problem, method: Method, ctx: RunContext) -> dict[str, Any]:

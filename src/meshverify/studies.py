@@ -243,6 +243,25 @@ def _with_runs(study: Study) -> Study:
 
 # ---- execution ----------------------------------------------------------------------------------
 
+#: labels this process has already run once (their imports and compiled kernels are loaded)
+_WARM: set[str] = set()
+
+
+def _warm_up(label: str, scene) -> bool:
+    """Run ``scene`` once, untimed and unwritten, the first time this process meets ``label``, so
+    the timed run that follows does not pay first-call imports, kernel loading or compilation
+    (which would bend the cost curves at their cheap end). True once the label is warm."""
+    if label not in _WARM:
+        from .run import run_scene
+
+        try:
+            run_scene(scene)
+        except Exception:  # noqa: BLE001 - the timed run reports whatever went wrong
+            return False
+        _WARM.add(label)
+    return True
+
+
 def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
     """Execute one run (in a worker); never raises: failures are recorded in the returned row."""
     t0 = time.perf_counter()
@@ -263,7 +282,11 @@ def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
         else:
             from .run import run_scene
 
+            warmed = _warm_up(run.label, scene) if kind == "run" else False
             record = run_scene(scene, out)
+            record.setdefault("cost", {})["warm"] = warmed
+            if kind == "run":
+                _write_json(out / "result.json", record)
             if kind == "patch" and record["status"] == "ok":
                 from .patch import score_patch
 
@@ -466,6 +489,8 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
             row[f"err_{n}"] = errs.get(n, np.nan)
         for ph in ("nodes", "neighbors", "shape", "assemble", "solve", "post", "total"):
             row[f"t_{ph}"] = (rec.get("timings") or {}).get(ph, np.nan)
+        for clock in ("t_solution", "t_verify", "t_compile"):  # the two clocks, compilation apart
+            row[clock] = (rec.get("cost") or {}).get(clock, np.nan)
         for q, v in (rec.get("quantities") or {}).items():
             row[f"q_{q}_value"], row[f"q_{q}_rel_error"] = v["value"], v["rel_error"]
         if study.kind == "patch":

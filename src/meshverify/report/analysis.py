@@ -204,8 +204,18 @@ def rates_table(
                                       "fitted_finest3", "expected", "result"])
 
 
+def cost_column(df: pd.DataFrame) -> str:
+    """The time that cost-of-accuracy figures are drawn on: ``t_solution`` (what a user of the method
+    pays for u, without error norms, quantities, output or compilation) where the runs recorded it,
+    else ``t_total`` (tables written before the two clocks existed)."""
+    if "t_solution" in df.columns and (_num(df, "t_solution") > 0).any():
+        return "t_solution"
+    return "t_total"
+
+
 def cost_table(df: pd.DataFrame, norms: Iterable[str], levels: Iterable[float]) -> pd.DataFrame:
-    """Time each curve needs to reach each error level (``time_to_reach`` on err_<norm> vs t_total).
+    """Time each curve needs to reach each error level (``time_to_reach`` on err_<norm> against
+    ``cost_column(df)``: t_solution where recorded).
 
     One row per (curve, norm) with columns curve, norm, err_min, err_max, t_min, t_max and one column
     per level named by ``repr(level)`` holding the time (NaN = not reached), plus ``above_<level>``
@@ -220,7 +230,7 @@ def cost_table(df: pd.DataFrame, norms: Iterable[str], levels: Iterable[float]) 
     keys = curve_key(ok)
     for curve in sorted(keys.unique()):
         rows = ok[keys == curve]
-        t = _num(rows, "t_total")
+        t = _num(rows, cost_column(ok))
         for norm in norms:
             e = _num(rows, f"err_{norm}")
             keep = np.isfinite(t) & np.isfinite(e) & (t > 0) & (e > 0)

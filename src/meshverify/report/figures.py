@@ -136,6 +136,7 @@ def cost_figure(
     norm: str,
     path: Path,
     colour: Mapping[str, Any],
+    xlabel: str = "total time per run t_total [s]",
 ) -> Path:
     """Relative error in ``norm`` against total wall time per run (log-log), one line per curve.
 
@@ -161,7 +162,7 @@ def cost_figure(
         ax.step(ft, fe, where="post", color="k", lw=1.0, alpha=0.7)
         ax.scatter(ft, fe, s=110, facecolors="none", edgecolors="k", linewidths=1.5, zorder=5, label="Pareto front")
         ax.legend(fontsize=8)
-    ax.set_xlabel("total time per run t_total [s]")
+    ax.set_xlabel(xlabel)
     ax.set_ylabel(f"relative error ({norm})")
     ax.set_title(f"cost of accuracy: {norm} error vs time")
     ax.grid(True, which="both", alpha=0.3)

@@ -33,6 +33,7 @@ from . import figures as figs
 from .analysis import (
     PHASES,
     RATE_TOLERANCE,
+    cost_column,
     cost_table,
     curve_key,
     finest_rows,
@@ -323,20 +324,32 @@ def _cost(ctx: _Ctx) -> None:
     if not (_num(ok, "t_total") > 0).any():
         ctx.note('column "t_total" is missing or empty: the cost of accuracy cannot be shown')
         return
+    tc = cost_column(ok)
+    what = ("solution time t_solution (nodes, shape functions, integration, assembly, solve, effects; "
+            "without error norms, quantities, output and compilation)" if tc == "t_solution" else
+            "total time per run t_total (this table has no t_solution: it includes the verification)")
+    doc.para(f"Cost is the {what}, in seconds.")
+    if tc == "t_solution" and (_num(ok, "t_verify") > 0).any():
+        doc.para("What verifying costs, per label at its finest run (t_verify: error norms, quantities, output "
+                 "fields), next to what the solution costs:")
+        fin = finest_rows(ok)
+        doc.table(["label", "n_dof", "t_solution [s]", "t_verify [s]", "t_compile [s]"],
+                  [[curve_key(fin).loc[i], fmt_int(fin.loc[i, "n_dof"]), fmt(fin.loc[i, "t_solution"]),
+                    fmt(fin.loc[i, "t_verify"]), fmt(fin.loc[i].get("t_compile", np.nan))] for i in fin.index])
     colour = ctx.colour()
     norms = [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()]
     keys = curve_key(ok)
     for norm in norms:
-        curves = _curves(ok, {"t_total": "t_total", "err": f"err_{norm}", "h": "h"})
-        path = figs.cost_figure(curves, norm, ctx.figdir / f"cost_{norm}.png", colour)
-        ctx.figure(path, f"{norm} error against total time per run; ringed points form the Pareto front")
-        t, e = _num(ok, "t_total").to_numpy(), _num(ok, f"err_{norm}").to_numpy()
+        curves = _curves(ok, {"t_total": tc, "err": f"err_{norm}", "h": "h"})
+        path = figs.cost_figure(curves, norm, ctx.figdir / f"cost_{norm}.png", colour, xlabel=f"{tc} [s]")
+        ctx.figure(path, f"{norm} error against {tc}; ringed points form the Pareto front")
+        t, e = _num(ok, tc).to_numpy(), _num(ok, f"err_{norm}").to_numpy()
         front = pareto_front(t, e)
         if front.any():
             idx = np.flatnonzero(front)
             idx = idx[np.argsort(t[idx])]
             doc.para(f"Pareto front ({norm}): the runs no other run beats in both time and error.")
-            doc.table(["label", "h", "n_dof", "t_total [s]", f"error ({norm})"],
+            doc.table(["label", "h", "n_dof", f"{tc} [s]", f"error ({norm})"],
                       [[keys.iloc[i], fmt(_num(ok, "h").iloc[i]), fmt_int(_num(ok, "n_dof").iloc[i]), fmt(t[i]),
                         fmt(e[i])] for i in idx])
 
@@ -348,7 +361,7 @@ def _cost(ctx: _Ctx) -> None:
         doc.para("study.json gives no error_levels: no time-to-accuracy table.")
     else:
         table = cost_table(ok, norms, levels)
-        doc.para("Seconds (t_total) each label needs to reach the error level, interpolated linearly in "
+        doc.para(f"Seconds ({tc}) each label needs to reach the error level, interpolated linearly in "
                  "log t against log error between neighbouring runs of its own curve. \"not reached\": "
                  "its finest run is still above the level; \"above range\": its cheapest run is already "
                  "below the level (that run's time is an upper bound).")
@@ -418,10 +431,11 @@ def _quantities(ctx: _Ctx) -> None:
         ctx.figure(path, f"relative error of {q} against its reference, by h (left) and n_dof (right), "
                          "fitted slopes in the legend")
         if (_num(ctx.ok, "t_total") > 0).any():
-            timed = _curves(ctx.ok, {"t_total": "t_total", "err": col, "h": "h"})
+            tc = cost_column(ctx.ok)
+            timed = _curves(ctx.ok, {"t_total": tc, "err": col, "h": "h"})
             timed = {k: v for k, v in timed.items() if k in curves}
-            path = figs.cost_figure(timed, q, ctx.figdir / f"cost_{q}.png", colour)
-            ctx.figure(path, f"relative error of {q} against total time per run; ringed points form the Pareto front")
+            path = figs.cost_figure(timed, q, ctx.figdir / f"cost_{q}.png", colour, xlabel=f"{tc} [s]")
+            ctx.figure(path, f"relative error of {q} against {tc}; ringed points form the Pareto front")
 
 
 def _case_name(r: pd.Series) -> str:
