@@ -319,7 +319,7 @@ def _subcell_stiffness(x, geo, pts, w, omega, normal, Phi_e, Bx, By, hoop, shape
 
 def rk_operators(domain: Domain, nodes: NodeSet, opts: dict | None = None, axisymmetric: bool = False, *,
                  material=None, E: float | None = None, nu: float | None = None,
-                 rho: float | None = None) -> RKOperators:
+                 rho: float | None = None, lumping: str = "volume") -> RKOperators:
     """The explicit-RKPM operators of ``opts["integration"]`` (gauss | dni | scni | mscni).
 
     opts: the rkpm method's options (missing keys take ``DEFAULTS``). ``material`` (with E, nu,
@@ -371,6 +371,13 @@ def rk_operators(domain: Domain, nodes: NodeSet, opts: dict | None = None, axisy
         points, weights, Phi, Bx, By, hoop, K_stab, volumes, info = _smoothed(
             domain, nodes, shape_fn, opts["basis"] + 1, axisymmetric, alpha, D)
     mass = volumes * (rho if rho is not None else 1.0)
+    if lumping == "row_sum":
+        mass = (rho if rho is not None else 1.0) * np.asarray(sp.csr_matrix(Phi).T @ np.asarray(weights, float)).ravel()
+        if not np.all(mass > 0):
+            raise ValueError(f"row-sum lumped mass {mass.min():.3e} <= 0 at node {int(np.argmin(mass))} "
+                             "(quadratic basis near a boundary): use lumping = 'volume'")
+    elif lumping != "volume":
+        raise ValueError(f"lumping {lumping!r}: 'volume' or 'row_sum'")
     info["seconds"] = time.perf_counter() - t0
     return RKOperators(np.ascontiguousarray(points), np.asarray(weights, float), sp.csr_matrix(Phi),
                        sp.csr_matrix(Bx), sp.csr_matrix(By), bool(axisymmetric), hoop, K_stab, mass, volumes,
@@ -474,7 +481,7 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
                   plasticity: dict | None = None, contact: dict | None = None, t_end: float = 80e-6,
                   cfl: float = 0.9, dt: float | None = None, axisymmetric: bool = True, confined: bool = False,
                   opts: dict | None = None, n_samples: int = 400, frames: int = 0, jitter: float = 0.0,
-                  seed: int = 0) -> dict:
+                  seed: int = 0, lumping: str = "volume") -> dict:
     """Explicit RKPM run of a bar (R, Z) in [0, R0] x [0, L0] moving at -v0 e_z onto the wall of
     ``contact`` (None: no wall), on the FEM reference's node grid (``bar_nodes``), with the
     integration of ``opts`` (DEFAULTS otherwise); the same arguments and the same returned dict as
@@ -482,7 +489,8 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
     deformed positions of the nodes X_I + u_h(X_I) (RK is not interpolating: u_h(X_I) = sum_J
     phi_J(X_I) d_J, not d_I), ``L_f``, ``R_f``, ``indicator`` (``spurious_mode_indicator``) and
     ``node_steps_per_s``; ``indicator_fit``: the project's indicator on u_h(X_I) (neighbour linear
-    fit, ``problems.taylor_bar``). ``jitter``, ``seed``: perturbed interior nodes (``bar_nodes``).
+    fit, ``problems.taylor_bar``). ``jitter``, ``seed``: perturbed interior nodes (``bar_nodes``);
+    ``lumping``: see ``rk_operators``.
 
     Essential and contact conditions act on the nodal coefficients, as in meshfree explicit codes:
     d_r = 0 for the nodes on the axis (and on R = R0 when ``confined``), and the wall's kinematic
@@ -495,7 +503,7 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
     t0 = time.perf_counter()
     nodes = bar_nodes(R0, L0, n_r, n_z, jitter, seed)
     opts = _full_options(opts)
-    ops = rk_operators(nodes.domain, nodes, opts, axisymmetric, E=E, nu=nu, rho=rho)
+    ops = rk_operators(nodes.domain, nodes, opts, axisymmetric, E=E, nu=nu, rho=rho, lumping=lumping)
     pops = to_point_operators(ops)
     X = nodes.points
     wall = RigidWall.from_params(contact) if contact is not None else None
