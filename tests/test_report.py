@@ -257,3 +257,22 @@ def test_render_missing_study_json_and_columns(tmp_path: Path):
     empty.mkdir()
     md = render_report(empty)["markdown"].read_text()
     assert "results.parquet is missing" in md
+
+
+def test_a_stated_asymptotic_range_judges_the_rate_there_and_says_why_above():
+    import pandas as pd
+
+    from meshverify.report.analysis import rates_table
+
+    h = np.array([0.2, 0.1, 0.05, 0.025])
+    err = np.array([0.1, 0.1, 0.08, 0.04])  # rates 0, 0.32, then 1.0: pre-asymptotic above h = 0.05
+    df = pd.DataFrame({"label": "m", "h": h, "err_h1": err, "status": "ok"})
+    stated = {"m": {"h1": {"h_max": 0.05, "reason": "why"}}}
+    row = rates_table(df, ["h1"], {"m": {"h1": 1.0}}, 0.2, stated).iloc[0]
+    assert row["result"] == "PASS" and row["fitted_range"] == pytest.approx(1.0) and row["range"] == "h <= 0.05"
+    assert rates_table(df, ["h1"], {"m": {"h1": 1.0}}, 0.2).iloc[0]["result"] == "FAIL"  # 3 finest: 0.66
+    coarse = df[df["h"] >= 0.1]  # one level in the range: pre-asymptotic, with the reason
+    row = rates_table(coarse, ["h1"], {"m": {"h1": 1.0}}, 0.2, stated).iloc[0]
+    assert (row["result"], row["reason"]) == ("pre-asymptotic", "why")
+    bad = df.assign(err_h1=[0.1, 0.1, 0.08, 0.07])  # a FAIL inside the stated range (0.19) stays FAIL
+    assert rates_table(bad, ["h1"], {"m": {"h1": 1.0}}, 0.2, stated).iloc[0]["result"] == "FAIL"

@@ -193,14 +193,15 @@ def _cmd_study(args: argparse.Namespace) -> int:
     if study.kind == "run":
         from .report.analysis import rates_table
 
-        rates = rates_table(summary["table"], study.norms, study.expected_rates)
+        rates = rates_table(summary["table"], study.norms, study.expected_rates, asymptotic=study.asymptotic)
         if len(rates):
             print(f"{'label':22s} {'norm':7s} {'levels':>6s} {'finest err':>10s} {'rate':>6s} {'finest 3':>8s} "
                   f"{'expected':>8s}  result")
             for _, r in rates.iterrows():
                 exp = "-" if not np.isfinite(r["expected"]) else f"{r['expected']:.1f}"
                 print(f"{r['curve']:22s} {r['norm']:7s} {r['levels']:6d} {r['err_finest']:10.3e} {r['fitted']:6.2f} "
-                      f"{r['fitted_finest3']:8.2f} {exp:>8s}  {r['result']}")
+                      f"{r['fitted_finest3']:8.2f} {exp:>8s}  {r['result']}"
+                      + (f": {r['reason']}" if r["reason"] else ""))
     if not args.no_report:
         return _render(args.out)
     return 0

@@ -82,13 +82,15 @@ class Study:
     product: dict[str, list]
     zip: dict[str, list]
     expected_rates: dict[str, dict[str, float]]
+    #: where a rate is expected to hold: label -> norm -> {"h_max": h, "reason": why not above it}
+    asymptotic: dict[str, dict[str, dict[str, Any]]]
     source: str | None = None
     runs: tuple[Run, ...] = field(default=(), compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "description": self.description, "kind": self.kind,
                 "duration": self.duration, "norms": list(self.norms), "error_levels": list(self.error_levels),
-                "expected_rates": self.expected_rates,
+                "expected_rates": self.expected_rates, "asymptotic": self.asymptotic,
                 "swept": sorted({*self.product, *self.zip} | ({"label"} if self.methods else set()))}
 
 
@@ -129,6 +131,7 @@ STUDY_KEYS = {
     "duration": Option("str", ""), "norms": Option("list[str]", ["l2", "h1"]),
     "error_levels": Option("list[float]", [1e-2, 1e-3]), "base": Option("any", None),
     "sweep": Option("table", {}), "quick": Option("table", {}), "expected_rates": Option("table", {}),
+    "asymptotic": Option("table", {}),
 }
 
 
@@ -175,13 +178,13 @@ def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool
     name = values["name"] or (Path(source).stem if source else "study")
     study = Study(name, values["description"], values["kind"], values["duration"], tuple(values["norms"]),
                   tuple(values["error_levels"]), base, tuple(methods), product, zipped,
-                  dict(values["expected_rates"]), source)
+                  dict(values["expected_rates"]), _asymptotic(values["asymptotic"]), source)
     study = _with_runs(study)
     labels = {r.label for r in study.runs}
-    for key in study.expected_rates:
-        if key not in labels:
-            raise SceneError(f"expected_rates.{key}", study.expected_rates[key], sorted(labels),
-                             "names no curve of this study (a typo?)")
+    for table in ("expected_rates", "asymptotic"):
+        for key, value in getattr(study, table).items():
+            if key not in labels:
+                raise SceneError(f"{table}.{key}", value, sorted(labels), "names no curve of this study (a typo?)")
     return study
 
 
@@ -198,6 +201,25 @@ def _method_labels(methods: list[dict[str, Any]]) -> list[str]:
         for i in group:
             labels[i] = label + "".join(f" {k}={methods[i].get(k)}" for k in differ)
     return labels
+
+
+def _asymptotic(table: dict[str, Any]) -> dict[str, dict[str, dict[str, Any]]]:
+    """Validate [asymptotic]: label -> norm -> {h_max > 0, reason (a sentence with the evidence)}."""
+    from .scene import NORMS
+
+    out: dict[str, dict[str, dict[str, Any]]] = {}
+    schema = {"h_max": Option("float", doc="largest h in the asymptotic range", low=0.0),
+              "reason": Option("str", doc="why the rate does not hold above h_max, with the evidence")}
+    for label, per_norm in table.items():
+        if not isinstance(per_norm, dict):
+            raise SceneError(f"asymptotic.{label}", per_norm, "a table norm -> {h_max, reason}", "is not a table")
+        out[label] = {}
+        for norm, stated in per_norm.items():
+            if norm not in NORMS:
+                raise SceneError(f"asymptotic.{label}.{norm}", stated, NORMS, "is not a norm")
+            out[label][norm] = validate_table(stated if isinstance(stated, dict) else {"h_max": stated}, schema,
+                                              f"asymptotic.{label}.{norm}.")
+    return out
 
 
 def expand_runs(study: Study) -> list[Run]:

@@ -157,11 +157,16 @@ def _expected(expected_rates: Mapping[str, Mapping[str, float]], label: str, nor
         return float("nan")
 
 
+_RATE_COLUMNS = ["curve", "label", "norm", "levels", "h_min", "err_finest", "fitted", "fitted_finest3",
+                 "fitted_range", "range", "expected", "result", "reason"]
+
+
 def rates_table(
     df: pd.DataFrame,
     norms: Iterable[str],
     expected_rates: Mapping[str, Mapping[str, float]] | None = None,
     tolerance: float = RATE_TOLERANCE,
+    asymptotic: Mapping[str, Mapping[str, Mapping[str, Any]]] | None = None,
 ) -> pd.DataFrame:
     """Fitted against expected convergence rates, one row per (curve, norm).
 
@@ -170,12 +175,16 @@ def rates_table(
     ("PASS" / "FAIL" when |fitted_finest3 - expected| <= tolerance or not (the all-level fit where
     there are fewer than three levels), "-" without an expectation,
     "n/a" when an expectation exists but the curve has fewer than 2 levels). ok rows only.
+
+    ``asymptotic[label][norm] = {"h_max": h, "reason": text}`` states where a rate is expected to
+    hold: that (label, norm) is then judged on the fit over the levels with h <= h_max
+    (``fitted_range``; ``range`` says which levels were judged), and is "pre-asymptotic" (with the
+    reason) when fewer than two levels lie in the range; a FAIL inside the range stays FAIL.
     """
     ok = ok_rows(df)
     out: list[dict[str, Any]] = []
     if ok.empty or "label" not in ok.columns:
-        return pd.DataFrame(out, columns=["curve", "label", "norm", "levels", "h_min", "err_finest", "fitted",
-                                          "fitted_finest3", "expected", "result"])
+        return pd.DataFrame(out, columns=_RATE_COLUMNS)
     keys = curve_key(ok)
     for curve in sorted(keys.unique()):
         rows = ok[keys == curve]
@@ -189,19 +198,32 @@ def rates_table(
             fitted = fit_slope(h, err)
             fitted3 = fit_slope(h, err, finest=3)
             expected = _expected(expected_rates or {}, label, norm)
+            stated = ((asymptotic or {}).get(label) or {}).get(norm)
+            fitted_range, reason = float("nan"), ""
+            if stated is not None:
+                h_max = float(stated["h_max"])
+                inside = h <= h_max * (1 + 1e-12)
+                span = f"h <= {h_max:g}"
+                fitted_range = fit_slope(h[inside], err[inside]) if n_levels(h[inside], err[inside]) >= 2 \
+                    else float("nan")
+            else:
+                span = "3 finest" if np.isfinite(fitted3) else "all"
             if np.isnan(expected):
                 result = "-"
+            elif stated is not None and np.isnan(fitted_range):
+                result, reason = "pre-asymptotic", str(stated.get("reason", ""))
             elif np.isnan(fitted):
                 result = "n/a"
             else:
-                # judged on the asymptotic part: the three finest levels where there are three or more
-                judged = fitted3 if np.isfinite(fitted3) else fitted
+                # judged on the asymptotic part: the stated range, else the three finest levels where
+                # there are three or more
+                judged = fitted_range if stated is not None else (fitted3 if np.isfinite(fitted3) else fitted)
                 result = "PASS" if abs(judged - expected) <= tolerance + 1e-12 else "FAIL"
             out.append({"curve": curve, "label": label, "norm": norm, "levels": n_levels(h, err),
                         "h_min": float(x[0]), "err_finest": float(y[0]), "fitted": fitted,
-                        "fitted_finest3": fitted3, "expected": expected, "result": result})
-    return pd.DataFrame(out, columns=["curve", "label", "norm", "levels", "h_min", "err_finest", "fitted",
-                                      "fitted_finest3", "expected", "result"])
+                        "fitted_finest3": fitted3, "fitted_range": fitted_range, "range": span,
+                        "expected": expected, "result": result, "reason": reason})
+    return pd.DataFrame(out, columns=_RATE_COLUMNS)
 
 
 def cost_column(df: pd.DataFrame) -> str:

@@ -289,21 +289,33 @@ def _convergence(ctx: _Ctx) -> None:
         ctx.figure(path, f"{norm} error against node spacing h (left) and n_dof (right), fitted slopes in the legend")
 
     doc.heading("Convergence rates", 3)
-    table = rates_table(ok, norms, expected_rates, ctx.tolerance)
+    asymptotic = ctx.study.get("asymptotic") or {}
+    table = rates_table(ok, norms, expected_rates, ctx.tolerance, asymptotic)
     if table.empty:
         doc.para("No label has a finite error in a fitted norm.")
         return
-    doc.para(f"PASS when |fitted - expected| <= {ctx.tolerance:g}, fitted over the three finest levels "
-             "(over all levels where there are fewer); "
-             '"-" = no expected rate given; "n/a" = expected rate given but fewer than 2 levels.')
+    doc.para(f"PASS when |fitted - expected| <= {ctx.tolerance:g}, fitted over the judged range: the levels "
+             "where the study states the rate holds (h <= h_max), else the three finest levels (all levels "
+             'where there are fewer); "-" = no expected rate given; "n/a" = expected rate given but fewer '
+             'than 2 levels; "pre-asymptotic" = fewer than 2 levels in the stated range (the reason follows '
+             "the table). A FAIL in the stated range stays FAIL.")
     rows = []
     for _, r in table.iterrows():
         fitted = fmt_rate(r["fitted"]) if np.isfinite(r["fitted"]) else "needs >= 2 levels"
         fitted3 = fmt_rate(r["fitted_finest3"]) if np.isfinite(r["fitted_finest3"]) else "-"
+        judged = fmt_rate(r["fitted_range"]) if np.isfinite(r["fitted_range"]) else (
+            fitted3 if r["range"] == "3 finest" else ("-" if r["range"].startswith("h <=") else fitted))
         rows.append([r["curve"], r["norm"], fmt_int(r["levels"]), fmt(r["h_min"]), fmt(r["err_finest"]), fitted,
-                     fitted3, fmt_rate(r["expected"]), r["result"]])
-    doc.table(["label", "norm", "levels", "finest h", "error at finest h", "fitted rate", "rate (3 finest)",
-               "expected", "result"], rows)
+                     fitted3, r["range"], judged, fmt_rate(r["expected"]), r["result"]])
+    doc.table(["label", "norm", "levels", "finest h", "error at finest h", "fitted rate (all)", "rate (3 finest)",
+               "judged range", "rate (judged)", "expected", "result"], rows)
+    for (label, norm), reason in {(r["label"], r["norm"]): r["reason"] for _, r in table.iterrows()
+                                  if r["result"] == "pre-asymptotic"}.items():
+        doc.para(f"{label} {norm}: pre-asymptotic at these levels. {reason}")
+    for label, per_norm in asymptotic.items():
+        for norm, stated in (per_norm or {}).items():
+            if any((table["label"] == label) & (table["norm"] == norm) & (table["result"] != "pre-asymptotic")):
+                doc.para(f"{label} {norm}: judged for h <= {float(stated['h_max']):g} only. {stated.get('reason', '')}")
     single = sorted(set(table.loc[table["levels"] < 2, "curve"]))
     if single:
         ctx.note(f"{', '.join(single)}: a single refinement level, no slope (needs >= 2 levels)")
