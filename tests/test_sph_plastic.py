@@ -222,11 +222,12 @@ def test_plasticity_needs_plane_strain_and_the_total_lagrangian_form(change, tex
 
 
 def test_the_method_runs_a_rigid_wall_from_the_scene():
-    """The elastic plate swings up into a wall 1 mm above its top face: the wall stops the tip
-    (it acts on the particle centres at dx/2 from the plane), takes energy that the balance books
-    (closes within 1 %), and says when it acted."""
+    """The plate swings up into a wall 1 mm above its top face: the wall stops the tip (it acts on
+    the particle centres at dx/2 from the plane), takes energy that the balance books (closes within
+    1 %), and says when it acted. The plate stays elastic (a yield stress 100x above its stresses:
+    the hypoelastic J2 path, whose compiled loop runs without a parallel region at this size)."""
     wall = {"point": [0.0, 0.011], "normal": [0.0, -1.0]}
-    scene = _plate_scene(0.12, contact=wall)  # contact from t = 0.009 on, t_end = 0.03
+    scene = _plate_scene(0.12, contact=wall, plasticity={"yield_stress": 1e6})  # contact from t = 0.009 on
     scene["effects"]["dynamics"]["cfl"] = 0.4  # measured drift 0.40 % (1.55 % at cfl 0.8: second order in dt)
     record = run_scene(scene_from_dict({**scene, "outputs": {"norms": []}}))
     assert "contact" in record["effects"] and record["effect_timings"]["contact"] > 0
@@ -239,3 +240,4 @@ def test_the_method_runs_a_rigid_wall_from_the_scene():
     # the mid-line tip particle rises the 1 mm gap plus the squeeze of the half thickness (measured
     # 1.04 mm); without the wall it passes 3 mm by the end
     assert 0.9e-3 < h["tip_uy"].max() < 1.1e-3
+    assert h["plastic_dissipation"][-1] == 0.0
