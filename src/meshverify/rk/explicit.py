@@ -45,10 +45,17 @@ so a step is sparse products plus the point loop of the material update (the eng
   deviations that the cell strain does not see, and linear fields give E_S = E_L exactly.
 
 Lumped mass: the nodal volume, m_I = rho V_I (V_I the node's Voronoi area, or 2 pi int r dA in
-axisymmetry). The row-sum mass rho sum_q w_q phi_I(x_q) is the other textbook choice; it is
-positive for the linear basis on the bars here but can be negative near boundaries for the
-quadratic basis (``row_sum_mass`` computes it; the tests check both), and the nodal volume is
-positive by construction and gives the exact total mass for every integration.
+axisymmetry), positive by construction and exact in total for every integration. The row-sum mass
+rho sum_q w_q phi_I(x_q) (``lumping = "row_sum"``) is the other textbook choice: on the Taylor bar's
+6 x 51 grid its minimum is 0.59 V_I for the linear basis, but it is negative near boundaries for the
+quadratic basis in axisymmetry (-0.45 V_I with Gauss, -0.15 V_I with SCNI). Measured trade-off on
+the 5 x 50 Taylor bar (SCNI): row sums put 2-3x the Voronoi volume on the axis nodes, so the
+engine's stable step is 1.6x larger (6967 steps against 9016) and L_f / R_f are 21.472 / 7.246 mm
+against 21.486 / 7.331 mm with nodal volumes (FEM Q4 with row sums at 5 x 50: 21.470 / 7.226).
+
+Essential and contact conditions act on the nodal coefficients d_I (``bar_impact_rk``,
+``solve_explicit``): d_r = 0 on the axis, the wall on the points X_I + d_I, as in meshfree
+explicit codes; reported shapes use the field u_h(X_I) = sum_J phi_J(X_I) d_J.
 """
 
 from __future__ import annotations
