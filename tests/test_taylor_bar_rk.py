@@ -77,8 +77,11 @@ def test_spurious_mode_indicator_dni_against_scni():
     DNI's near-free checkerboard modes (whose stability ratio r_min is no lower than SCNI's, see
     test_rk_explicit). On interior nodes perturbed by 0.2 h (seed 1) DNI's indicator is 1.78x SCNI's
     (1.37e-2 against 7.72e-3), DNI's R_f drops by 0.9 % (7.242 mm) while SCNI's moves by 0.1 %
-    (7.340 mm). Asserted: the perturbed ratio > 1.4; the regular-grid ratio < 1.2 is a regression
-    guard on the measured figure (it says DNI is not worse there), not a law."""
+    (7.340 mm). The gap grows under refinement: perturbed 10 x 100, DNI 2.51e-2 against SCNI 3.28e-3
+    (7.6x), DNI's L_f 21.171 mm (-1.3 %) and R_f 7.190 mm against SCNI's 21.460 / 7.378 mm, the
+    interior nodes of the DNI bar visibly scrambled. Asserted: the perturbed 5 x 50 ratio > 1.4; the
+    regular-grid ratio < 1.2 is a regression guard on the measured figure (it says DNI is not worse
+    there), not a law."""
     regular = run("dni")["indicator"] / run("scni")["indicator"]
     dni_p, scni_p = run("dni", 0.2), run("scni", 0.2)
     assert dni_p["indicator"] > 1.4 * scni_p["indicator"]
