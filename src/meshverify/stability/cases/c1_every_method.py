@@ -8,7 +8,7 @@ domain's smallest extent / 8) and ``[effects] dynamics = {}`` when the pair can 
 explicitly. Criterion: PASS when the run is finite and ok and its worst relative error (energy
 or L2 norm, and each quantity against its reference) is at most 25 % on that coarse grid;
 DEGRADED above (the number is that error); DIAGNOSED when refused at load or stopped with a
-diagnosis; FAIL when silent (a NaN quantity with status ok, a traceback, past 300 s).
+diagnosis; FAIL when silent (a NaN quantity with status ok, a traceback, past 900 s).
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from ..registry import Case, CaseRun, Judgement, Outcome, register_case
 from ._common import label_of
 
 BOUND = 0.25
+#: seconds per run (a loaded 2-core machine: the slowest default pair, SPH on the oscillating plate, takes ~3 min)
+BUDGET = 900.0
 QUICK = ("bar_1d", "patch_linear", "plate_tension", "timoshenko_beam")
 
 
@@ -55,7 +57,7 @@ def expand(levels: Sequence[str], quick: bool) -> list[CaseRun]:
                      "nodes": {"kind": "grid", "spacing": spacing}, "outputs": {"vtu": False}}
             if explicit:
                 scene["effects"] = {"dynamics": {}}
-            runs.append(CaseRun(label_of({"name": name}), problem, scene, budget=300.0))
+            runs.append(CaseRun(label_of({"name": name}), problem, scene, budget=BUDGET))
     return runs
 
 

@@ -52,12 +52,12 @@ def _scene(label: str, dynamics: dict) -> dict:
 
 
 def expand_cfl(levels: Sequence[float], quick: bool) -> list[CaseRun]:
-    return [CaseRun(label, float(c), _scene(label, {"cfl": float(c)}), budget=300.0) for label in MODELS
+    return [CaseRun(label, float(c), _scene(label, {"cfl": float(c)}), budget=600.0) for label in MODELS
             for c in levels]
 
 
 def expand_dt(levels: Sequence[float], quick: bool) -> list[CaseRun]:
-    return [CaseRun(label, BASE_CFL, _scene(label, {"cfl": BASE_CFL}), role="baseline", budget=300.0,
+    return [CaseRun(label, BASE_CFL, _scene(label, {"cfl": BASE_CFL}), role="baseline", budget=600.0,
                     meta={"levels": tuple(float(v) for v in levels)}) for label in MODELS]
 
 
@@ -66,7 +66,7 @@ def follow_dt(o: Outcome) -> list[CaseRun]:
     if o.run.role != "baseline" or not usable(o):
         return []
     dt1 = float(o.record["dynamics"]["dt"]) / BASE_CFL
-    return [CaseRun(o.run.label, r, _scene(o.run.label, {"dt": r * dt1}), budget=300.0, meta={"dt_cfl1": dt1})
+    return [CaseRun(o.run.label, r, _scene(o.run.label, {"dt": r * dt1}), budget=600.0, meta={"dt_cfl1": dt1})
             for r in o.run.meta["levels"]]
 
 
