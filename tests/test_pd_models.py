@@ -2,9 +2,10 @@
 components (``meshverify.pd.compiled``).
 
 The unified kernels are checked against a plain numpy transcription of the formulas on a random
-(non-lattice) bond family in 2D and 3D, for each model, with and without breaking: measured
-differences 1e-16 to 4e-16 of the largest force (the kernel's cancellation-free extension against
-|xi + eta| - |xi| at strains of a few per cent), and exactly the same broken bonds.
+(non-lattice) bond family in 2D and 3D (about 850 bonds), for each model, with and without breaking:
+measured differences 3e-16 to 1.1e-15 of the largest force and up to 1.7e-15 of the largest energy
+density (the kernel's cancellation-free extension against |xi + eta| - |xi| at strains of a few per
+cent, and the summation order), and exactly the same broken bonds (30-36 % of them).
 """
 
 from __future__ import annotations
@@ -117,11 +118,11 @@ def test_unified_kernels_match_a_numpy_reference(dim, model, breaking):
     state = obj.new_state(bonds, dim, flags)
     f, w = obj.forces(x, u, state)
     assert f.shape == (len(x), dim)
-    assert np.max(np.abs(f - f_ref)) < 1e-12 * np.max(np.abs(f_ref))  # measured <= 4e-16
-    assert np.max(np.abs(w - w_ref)) < 1e-12 * np.max(np.abs(w_ref))
+    assert np.max(np.abs(f - f_ref)) < 1e-12 * np.max(np.abs(f_ref))  # measured <= 1.1e-15
+    assert np.max(np.abs(w - w_ref)) < 1e-12 * np.max(np.abs(w_ref))  # measured <= 1.7e-15
     if breaking:
         assert np.array_equal(flags.intact.astype(bool), keep)
-        assert 1.0 - keep.mean() > 0.2  # the stretch test ran (10 % were broken before; measured 0.30-0.35)
+        assert 1.0 - keep.mean() > 0.2  # the stretch test ran (10 % were broken before; measured 0.30-0.36)
     if model == "lps":
         theta = obj.fields(state)["dilatation"]
         assert theta.shape == (len(x),) and np.any(theta != 0.0)

@@ -4,11 +4,14 @@ Each kernel is one Python source, compiled by a factory for a dimension ``dim`` 
 ``breaking`` flag that are *compile-time constants* (closure variables, which numba freezes like
 globals). The component loop is written out to three components in ``_bond``, the third one behind
 ``if dim == 3``; LLVM removes that branch, and in 2D the zero third component (0 * 0, a + 0, folded
-under the ``nsz`` flag), so the 2D variant is the former 2D kernel instruction for instruction and
-the 3D variant the former 3D one (measured: forces, energies, dilatations, broken bonds and whole
-explicit runs bit-identical with the ten hand-written kernels they replace). Without ``breaking``
-the variant has no stretch test and never reads ``intact`` / ``breakable`` / ``s0`` (pass the
-``NO_FLAGS`` placeholders).
+under the ``nsz`` flag), so the 2D variant computes what the former 2D kernel did and the 3D variant
+what the former 3D one did. Measured against the ten hand-written kernels they replace: PMB forces
+and energies, LPS dilatations, broken bonds and whole explicit fracture runs bit-identical in 2D and
+3D; the LPS force pass without breaking differs by <= 6e-16 of the largest force (it has no intact
+test any more, so LLVM unrolls and reassociates its bond sum; 1.3-2 times faster on one thread), the
+other variants run at the same speed (within 2 %, one thread). Without ``breaking`` the variant has
+no stretch test and never reads ``intact`` / ``breakable`` / ``s0`` (pass the ``NO_FLAGS``
+placeholders).
 
 PMB (bond-based; formulas in ``meshverify.pd.models``)::
 
