@@ -208,6 +208,8 @@ def solve(ctx: RunContext) -> ParticleSolution:
         if plastic is not None:
             info["energy"] = {"elastic": float(history["elastic_energy"][-1]),
                               "plastic_dissipation": float(history["plastic_dissipation"][-1])}
+        # particles are cell centres: the material surface lies half a spacing beyond the outer ones
+        info["surface_offset"] = 0.5 * ps.spacing
         if wall is not None:
             info["contact"] = {"impulse": wall.impulse, "t_first": wall.t_first, "t_last": wall.t_last,
                                "contact_loss": float(-history["constraint_work"][-1])}
