@@ -9,6 +9,7 @@ temporary file is removed and ``path`` is untouched.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from collections.abc import Iterator
@@ -18,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["atomic_path", "write_json_atomic", "json_default"]
+__all__ = ["atomic_path", "write_json_atomic", "json_default", "strict"]
 
 
 def _umask() -> int:
@@ -55,9 +56,26 @@ def json_default(o: Any) -> Any:
     return str(o)
 
 
+def strict(data: Any) -> Any:
+    """``data`` with every non-finite float (NaN, inf) replaced by None, so the JSON is strict (no
+    NaN tokens, which strict parsers reject); numpy values are made plain first."""
+    if isinstance(data, dict):
+        return {k: strict(v) for k, v in data.items()}
+    if isinstance(data, list | tuple):
+        return [strict(v) for v in data]
+    if isinstance(data, np.ndarray):
+        return strict(data.tolist())
+    if isinstance(data, np.generic):
+        data = data.item()
+    if isinstance(data, float) and not math.isfinite(data):
+        return None
+    return data
+
+
 def write_json_atomic(path: str | Path, data: Any) -> None:
-    """Write ``data`` as indented JSON to ``path``, atomically and fsynced."""
+    """Write ``data`` as indented strict JSON to ``path`` (non-finite numbers as null), atomically
+    and fsynced."""
     with atomic_path(path, ".tmp") as tmp, open(tmp, "w") as fh:
-        json.dump(data, fh, indent=2, default=json_default)
+        json.dump(strict(data), fh, indent=2, default=json_default, allow_nan=False)
         fh.flush()
         os.fsync(fh.fileno())

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from .errors import MeshverifyError
+from .errors import MeshverifyError, SceneError
 
 __all__ = ["main"]
 
@@ -52,10 +53,41 @@ def format_result(record: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _check_out(out: str | None, key: str = "--out") -> None:
+    """An output folder must be a writable folder (or creatable), not the package's own source; checked
+    before anything is computed, so a long run never fails at its end for a bad path."""
+    if out is None:
+        return
+    if not str(out).strip():
+        raise SceneError(key, out, "a folder path", "is empty (it would write into the current folder)")
+    path = Path(out).resolve()
+    package = Path(__file__).resolve().parent
+    if path == package or package in path.parents or path == package.parent:
+        raise SceneError(key, out, "a folder outside the meshverify package", "is inside the installed package")
+    probe = path
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        raise SceneError(key, out, "a folder (or a path that can become one)", f"goes through the file {str(probe)!r}")
+    if not os.access(probe, os.W_OK):
+        raise SceneError(key, out, "a writable folder", f"is not writable ({str(probe)!r})")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{value} is not a positive integer (allowed: 1, 2, ...)")
+    return value
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .loader import load_scene
     from .run import run_scene
 
+    _check_out(args.out)
     scene = load_scene(args.scene)
     record = run_scene(scene, args.out)
     if args.json:
@@ -182,6 +214,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 def _cmd_study(args: argparse.Namespace) -> int:
     from .studies import load_study, run_study
 
+    _check_out(args.out)
     study = load_study(args.study, quick=args.quick)
     print(f"study    {study.name}: {len(study.runs)} runs ({study.kind})" +
           (f"; {study.duration}" if study.duration else ""), file=sys.stderr)
@@ -287,7 +320,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.set_defaults(func=_cmd_patch)
     md = sub.add_parser("modes", help="zero-energy modes and stability ratio of a free body")
     md.add_argument("scene", help="scene file (TOML) of a free-floating problem, e.g. free_square")
-    md.add_argument("--k", type=int, default=10, help="number of lowest eigenvalues")
+    md.add_argument("--k", type=_positive_int, default=10, help="number of lowest eigenvalues")
     md.add_argument("--out", help="write modes.json and lowest_mode.png here")
     md.add_argument("--json", action="store_true", help="print the result as JSON")
     md.set_defaults(func=_cmd_modes)
@@ -307,7 +340,7 @@ def build_parser() -> argparse.ArgumentParser:
     st = sub.add_parser("study", help="run a study (sweeps over a base scene) and render its report")
     st.add_argument("study", help="study file (TOML)")
     st.add_argument("--out", required=True, help="output folder (results are cached there)")
-    st.add_argument("--jobs", type=int, default=1, help="parallel worker processes")
+    st.add_argument("--jobs", type=_positive_int, default=1, help="parallel worker processes")
     st.add_argument("--scheduler", help="Dask scheduler address, or 'local' for a LocalCluster")
     st.add_argument("--force", action="store_true", help="recompute runs whose results exist")
     st.add_argument("--quick", action="store_true", help="the study's quick variant")

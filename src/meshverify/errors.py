@@ -35,6 +35,12 @@ class SceneError(MeshverifyError):
         what = problem or "is not allowed"
         shown = "(missing)" if value is _MISSING else repr(value)
         super().__init__(f"{key} = {shown} {what}; allowed: {_fmt_allowed(allowed)}")
+        self._args = (key, value, allowed, problem)
+
+    def __reduce__(self):
+        # picklable, so an input error raised in a worker process reaches the parent as itself
+        # (a pool whose result thread cannot unpickle an exception hangs)
+        return (type(self), self._args)
 
 
 class _Missing:

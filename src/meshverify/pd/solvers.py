@@ -326,10 +326,21 @@ def reduction(system: PDSystem) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
     if ghost.any():
         gi = np.nonzero(ghost)[0]
         for c in range(ncomp):
-            rows.append(gi * ncomp + c)
-            cols.append(col_of[system.image[gi] * ncomp + c])
-            vals.append(system.image_sign[gi, c])
-            g0[gi, c] = system.image_shift[gi, c]
+            img = system.image[gi]
+            col = col_of[img * ncomp + c]
+            fixed = P[img, c]  # the image's component is itself prescribed: the ghost follows its value
+            chained = (col < 0) & ~fixed
+            if chained.any():
+                k = int(gi[np.flatnonzero(chained)[0]])
+                raise SolveError(
+                    f"peridynamics: the mirror image of layer particle {k} at {system.x[k].round(6).tolist()} is "
+                    "itself a layer particle (the body is too thin for its Dirichlet layer at this spacing): use a "
+                    "smaller nodes.spacing")
+            free_img = col >= 0
+            rows.append(gi[free_img] * ncomp + c)
+            cols.append(col[free_img])
+            vals.append(system.image_sign[gi[free_img], c])
+            g0[gi, c] = system.image_shift[gi, c] + np.where(fixed, system.image_sign[gi, c] * system.g[img, c], 0.0)
     T = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                       shape=(n * ncomp, len(own_dofs)))
     return T, g0.ravel(), own_dofs
