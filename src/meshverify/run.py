@@ -252,11 +252,13 @@ def measure(record: dict[str, Any], ctx: RunContext, solution: Solution) -> None
     if problem.has_exact and scene.effects:
         ctx.notes.append("errors not computed: the exact solution does not include the declared "
                          f"effects {sorted(scene.effects)}")
-    elif problem.has_exact and problem.dimension == 3 and norms:
-        ctx.notes.append("errors not computed: the norm quadrature is 2D and this problem is 3D; its "
-                         "quantities compare the solution with the exact one")
     elif problem.has_exact:
-        record["errors"] = error_norms(problem, solution, scene.nodes.spacing, norms)
+        field_norms = [n for n in norms if n != "nodal"]
+        if problem.dimension == 3 and field_norms:
+            ctx.notes.append(f"{', '.join(field_norms)} not computed: the norm quadrature is 2D and this problem "
+                             "is 3D (the nodal error and the quantities compare the solution with the exact one)")
+        elif field_norms:
+            record["errors"] = error_norms(problem, solution, scene.nodes.spacing, field_norms)
         if "nodal" in norms:
             record["errors"]["nodal"] = nodal_error(problem, _xy(solution.nodes), solution.values,
                                                     _volumes(ctx, solution))
