@@ -241,3 +241,30 @@ def test_the_method_runs_a_rigid_wall_from_the_scene():
     # 1.04 mm); without the wall it passes 3 mm by the end
     assert 0.9e-3 < h["tip_uy"].max() < 1.1e-3
     assert h["plastic_dissipation"][-1] == 0.0
+
+
+def test_plane_strain_taylor_bar_without_plasticity_rebounds():
+    """The plane-strain Taylor bar scene (half plate mirrored in x = 0) at 10 m/s without the
+    plasticity effect: elastic (hypoelastic in the mirrored loop, no plastic effect timed); the
+    contact lasts 2 L0 / c, c = sqrt(E / ((1 - nu^2) rho)) the plane-strain bar speed (16.77 us;
+    measured 16.96 us), after which the bar flies off (mean velocity +0.90 v0 at 25 us); balance
+    measured 0.79 % (the wall's loss, 2.8 % of the kinetic energy, counted)."""
+    scene = {"name": "tb", "problem": {"name": "taylor_bar", "axisymmetric": False, "v0": 10.0},
+             "nodes": {"kind": "grid", "spacing": 0.8e-3}, "method": {"name": "sph"},
+             "effects": {"dynamics": {"cfl": 0.5, "t_end": 25e-6},
+                         "contact": {"point": [0.0, 0.0], "normal": [0.0, 1.0]}},
+             "outputs": {"norms": []}}
+    record = run_scene(scene_from_dict(scene))
+    assert record["status"] == "ok", record.get("error")
+    assert "plasticity" not in record["effects"] and "plasticity" not in record["effect_timings"]
+    h = {k: np.asarray(v) for k, v in record["history"].items()}
+    scale = np.max(h["kinetic"] + h["strain"])
+    assert np.max(np.abs(h["balance"] - h["balance"][0])) / scale < 0.01
+    c_ps = np.sqrt(117e9 / ((1 - 0.35**2) * 8930.0))
+    assert record["dynamics"]["contact"]["t_last"] == pytest.approx(2 * 32.4e-3 / c_ps, rel=0.03)
+    ctx = RunContext(scene=scene_from_dict(scene), problem=scene_from_dict(scene).build_problem(), nodes=None)
+    sol = sph_method.solve(ctx)
+    vy = sol.fields["velocity"][:, 1]
+    vol = sol.fields["volume"]
+    assert np.sum(vol * vy) / vol.sum() > 0.8 * 10.0  # moving away from the wall
+    assert "eps_p" not in sol.fields

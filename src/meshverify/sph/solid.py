@@ -448,6 +448,8 @@ class TotalLagrangian(_Base):
         self.S0 = np.zeros((2, 2)) if S0 is None else np.asarray(S0, float)
         self.dim = self.X.shape[1]
         self.mirror_x = None if mirror_x is None else float(mirror_x)
+        self._plasticity_declared = plasticity is not None  # timed as the effect only then
+        self._t_last = 0.0  # time of the last force evaluation (the wall's step)
         if self.mirror_x is not None:
             if self.dim != 2 or self.periodic:
                 raise ValueError("a symmetry plane (mirror_x) needs a 2D, non-periodic particle set")
@@ -578,7 +580,7 @@ class TotalLagrangian(_Base):
     def _post_drift(self, u, v, t):
         """Rigid-wall constraint on x = X + u and v after a drift, in place (see ``RigidWall``)."""
         x = self.X + u
-        dt = t - self._t_c if self.plasticity is not None else 0.0
+        dt = t - self._t_last
         if self.effect is not None:
             with self.effect("contact"):
                 self.wall.enforce(x, v, self.mass, dt, t)
@@ -589,9 +591,10 @@ class TotalLagrangian(_Base):
     def forces(self, u, v, t, dt):
         from ..dynamics import Forces
 
+        self._t_last = t
         if self.plasticity is not None:
             u = np.ascontiguousarray(u)
-            if self.effect is not None:
+            if self.effect is not None and self._plasticity_declared:
                 with self.effect("plasticity"):
                     energy = self._plastic_forces(u, t)
             else:
