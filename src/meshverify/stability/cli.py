@@ -15,7 +15,8 @@ def _split(text: str | None) -> list[str]:
 
 
 def format_matrix(table) -> str:
-    """The matrix (cases x method labels) as text: the worst verdict of each cell and its number."""
+    """The matrix (cases x method labels) as text: the worst verdict of each cell (PASS, DIAG, DEGR,
+    FAIL), its number and, when the levels differ, how many of them reached it."""
     from .report import matrix_cells
 
     cases, labels, cells = matrix_cells(table)
@@ -25,7 +26,7 @@ def format_matrix(table) -> str:
         cols = labels[i:i + 6]
         lines.append(f"{'case':{width}s} " + " ".join(f"{c[:20]:>20s}" for c in cols))
         for case in cases:
-            lines.append(f"{case:{width}s} " + " ".join(f"{cells.get((case, c), {}).get('text', '.')[:20]:>20s}"
+            lines.append(f"{case:{width}s} " + " ".join(f"{cells.get((case, c), {}).get('short', '.')[:20]:>20s}"
                                                         for c in cols))
         lines.append("")
     return "\n".join(lines).rstrip()

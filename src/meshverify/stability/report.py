@@ -58,7 +58,8 @@ def cell_text(rows: pd.DataFrame) -> dict[str, Any]:
     text = worst + (f" {number}" if number else "")
     if len(mix) > 1:
         text += " (" + ", ".join(f"{mix[v]} {_ABBR[v]}" for v in VERDICTS if v in mix) + ")"
-    return {"verdict": worst, "text": text, "n": len(rows), "n_worst": len(w)}
+    short = _ABBR[worst] + (f" {number}" if number else "") + (f" {len(w)}/{len(rows)}" if len(mix) > 1 else "")
+    return {"verdict": worst, "text": text, "short": short, "n": len(rows), "n_worst": len(w)}
 
 
 def matrix_cells(table: pd.DataFrame) -> tuple[list[str], list[str], dict[tuple[str, str], dict[str, Any]]]:
@@ -106,12 +107,20 @@ def _as_float(level: str) -> float | None:
     return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else None
 
 
+def _ordered_levels(rows: pd.DataFrame) -> list[str]:
+    """The levels in the order of the knob (numeric levels sorted; others as they came)."""
+    levels = list(dict.fromkeys(rows["level"]))
+    if all(_as_float(v) is not None for v in levels):
+        return sorted(levels, key=_as_float)
+    return levels
+
+
 def _figure(case: dict[str, Any], rows: pd.DataFrame, path: Path) -> Path | None:
     plt = _plt()
-    levels = list(dict.fromkeys(rows["level"]))
+    levels = _ordered_levels(rows)
     labels = list(dict.fromkeys(rows["label"]))
     numeric = all(_as_float(v) is not None for v in levels)
-    if not numeric or len(levels) > 8:  # categorical knob (e.g. the problem): a verdict map
+    if case["knob"] == "problem" or len(levels) > 8:  # many or unordered levels: a verdict map
         fig, ax = plt.subplots(figsize=(1.0 + 0.55 * len(levels), 0.8 + 0.32 * len(labels)))
         from matplotlib.colors import ListedColormap
 
@@ -133,13 +142,14 @@ def _figure(case: dict[str, Any], rows: pd.DataFrame, path: Path) -> Path | None
         cmap = matplotlib.colormaps["tab10" if len(labels) <= 10 else "tab20"]
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
         markers = {"PASS": "o", "DEGRADED": "s", "DIAGNOSED": "x", "FAIL": "X"}
-        xs_all = [_as_float(v) for v in levels]
+        pos = {lv: (_as_float(lv) if numeric else float(i)) for i, lv in enumerate(levels)}
+        xs_all = [pos[v] for v in levels]
         vals = pd.to_numeric(rows["value"], errors="coerce")
         finite = vals[np.isfinite(vals) & (vals > 0 if case.get("log_value", True) else True)]
         floor = float(finite.min()) / 3 if len(finite) else 1.0
         for k, lab in enumerate(labels):
             g = rows[rows["label"] == lab]
-            x = np.array([_as_float(v) for v in g["level"]])
+            x = np.array([pos[v] for v in g["level"]])
             y = pd.to_numeric(g["value"], errors="coerce").to_numpy()
             c = cmap(k % cmap.N)
             ok = np.isfinite(y)
@@ -149,8 +159,9 @@ def _figure(case: dict[str, Any], rows: pd.DataFrame, path: Path) -> Path | None
                         mec=_COLOURS[v] if v in ("FAIL", "DEGRADED") else c, mew=1.5)
         if case.get("log_value", True) and len(finite):
             ax.set_yscale("log")
-        span = [x for x in xs_all if x is not None]
-        if span and min(span) > 0 and max(span) / min(span) > 20:
+        if not numeric:
+            ax.set_xticks(xs_all, levels)
+        elif min(xs_all) > 0 and max(xs_all) / min(xs_all) > 20:
             ax.set_xscale("log")
         if case["knob"] == "nu":  # 1 - 2 nu is the natural axis of locking
             ax.set_xscale("function", functions=(lambda v: -np.log10(np.clip(1 - 2 * v, 1e-12, None)),
@@ -225,7 +236,7 @@ def render_stability(out: str | Path) -> dict[str, Any]:
         if fig is not None:
             figures.append(fig)
             doc.figure(fig, f"{case['name']}: {rows['measure'].mode().iloc[0]} against {case['knob']}")
-        levels = list(dict.fromkeys(rows["level"]))
+        levels = _ordered_levels(rows)
         per: dict[tuple[str, str], str] = {}
         for _, r in rows.iterrows():
             per[(r["label"], r["level"])] = _link(r["verdict"] + (f" {_num(r['value'])}" if _num(r["value"]) else ""),
