@@ -94,8 +94,8 @@ def test_integration_constraint(nodes, axisymmetric):
     internal force on every node whose support does not reach a loaded boundary (the axis carries
     no boundary term, 2 pi r = 0): sum_q w_q E_q^T sigma = 0 there. SCNI and MSCNI meet it to
     round-off (the area term of b~_r and the hoop h~ share their quadrature); DNI fails by 10-30 %
-    (measured 0.12 to 0.28; only plane strain on the regular grid passes, by symmetry), Gauss by 5e-6 (grid) to 4e-3 (perturbed). Figures measured, bounds
-    stated with margin."""
+    (measured 0.12 to 0.28; only plane strain on the regular grid passes, by symmetry), Gauss by
+    5e-6 (grid) to 4e-3 (perturbed). Figures measured, bounds stated with margin."""
     X = nodes.points
     a = 2.0 * H  # the support radius
     inner = (X[:, 0] < R0 - a) & (X[:, 1] > a) & (X[:, 1] < L0 - a)
@@ -105,7 +105,7 @@ def test_integration_constraint(nodes, axisymmetric):
     residual = {}
     for integration in INTEGRATIONS:
         ops = ops_of(nodes, integration, axisymmetric)
-        f = sum(e.T @ (ops.weights * s) for e, s in zip(voigt_operators(ops.Bx, ops.By, ops.hoop), sig))
+        f = sum(e.T @ (ops.weights * s) for e, s in zip(voigt_operators(ops.Bx, ops.By, ops.hoop), sig, strict=True))
         n = len(X)
         residual[integration] = np.abs(np.r_[f[:n][inner], f[n:][inner]]).max() / np.abs(f).max()
     assert residual["scni"] < 1e-14 and residual["mscni"] < 1e-14

@@ -12,7 +12,6 @@ Runs in about 40 s (five 5 x 50 runs of about 9000 steps each)."""
 from __future__ import annotations
 
 import numpy as np
-import pytest
 
 from meshverify.rk.explicit import bar_impact_rk
 
