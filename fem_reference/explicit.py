@@ -17,6 +17,22 @@ Time integration: ``meshverify.dynamics.integrate`` with the variable step dt_k 
 critical_dt() (the engine's Gershgorin bound, following the flattening face) unless a fixed dt is
 given. Independent reference for the figures: issue 14 (an axisymmetric mean-dilatation Q4 code,
 Jaumann rate, kinematic frictionless wall).
+
+Measured with this code (Taylor bar, cfl 0.9, ``bar_impact(n_r=5 | 10 | 20, plasticity={"yield_stress":
+0.4e9, "hardening": 0.1e9}, contact={"point": [0, 0], "normal": [0, 1]})``), against the independent
+5 x 50 / 10 x 100 / 20 x 200 figures:
+
+    L_f (mm)          21.476 / 21.467 / 21.463      (21.470 / 21.466 / 21.462)
+    R_f (mm)          7.2226 / 7.3165 / 7.3510      (7.226 / 7.318 / 7.353)
+    block eps_p       3.249 / 3.390 / 3.429         (3.25 / 3.38 / 3.43)
+    max eps_p         3.53 / 4.11 / 4.81            (3.39 / 4.14 / 4.79)
+    largest face gap  0.253 / 0.269 / 0.274 mm at 3.4 / 3.2 / 2.8 us   (0.27 mm at 3 us)
+    steps             10505 / 26103 / 54256
+    lift_off = false: L_f 21.437 / 21.421 mm, R_f 7.118 / 7.179 mm, max eps_p 3.08 / 3.28 (5 x 50 / 10 x 100)
+
+Energy at 80 us, 20 x 200: plastic 99.47 %, elastic 0.172 %, kinetic 0.037 %, contact loss 0.333 % of
+239.81 J; balance closes to 6e-6. Halving the step (cfl 0.45) at 5 x 50 moves L_f by 0.0015 mm and
+R_f by 0.0001 mm.
 """
 
 from __future__ import annotations
