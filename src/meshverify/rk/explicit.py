@@ -157,7 +157,7 @@ def linear_stiffness(E_rows: list[sp.csr_matrix], weights: np.ndarray, D: np.nda
     return sp.csr_matrix(K)
 
 
-def row_sum_mass(ops: RKOperators, rho: float, shape_fn=None) -> np.ndarray:
+def row_sum_mass(ops: RKOperators, rho: float) -> np.ndarray:
     """Row-sum lumped mass m_I = rho sum_q w_q phi_I(x_q) (= rho int phi_I by partition of unity), (n,)."""
     return rho * np.asarray(ops.Phi.T @ ops.weights).ravel()
 
@@ -392,7 +392,8 @@ def rk_operators(domain: Domain, nodes: NodeSet, opts: dict | None = None, axisy
 
 
 def rk_point_operators(domain: Domain, nodes: NodeSet, opts: dict | None = None, axisymmetric: bool = False, *,
-                       material=None, E: float | None = None, nu: float | None = None, rho: float | None = None):
+                       material=None, E: float | None = None, nu: float | None = None, rho: float | None = None,
+                       lumping: str = "volume"):
     """``meshverify.solid.operators.PointOperators`` for the shared explicit engine.
 
     Same operators as ``rk_operators`` (see the module doc for each integration), handed over as
@@ -400,7 +401,7 @@ def rk_point_operators(domain: Domain, nodes: NodeSet, opts: dict | None = None,
     volume * rho, when rho is known). The engine's hoop term Phi / R (Bx on the axis,
     ``solid.operators.hoop_operator``) equals ``RKOperators.hoop`` for every integration.
     """
-    ops = rk_operators(domain, nodes, opts, axisymmetric, material=material, E=E, nu=nu, rho=rho)
+    ops = rk_operators(domain, nodes, opts, axisymmetric, material=material, E=E, nu=nu, rho=rho, lumping=lumping)
     return to_point_operators(ops, with_mass=rho is not None or material is not None)
 
 
