@@ -137,9 +137,9 @@ def test_render_run_report(run_dir: Path, rendered: dict):
     md = res["markdown"].read_text()
     assert res["markdown"] == run_dir / "report.md" and res["html"] == run_dir / "index.html"
     # rates table rows: label, norm, levels, finest h, error at finest h, fitted, 3 finest, expected, result
-    assert f"| a | l2 | 4 | 5.00e-02 | {C * 0.05**2:.2e} | 2.00 | 2.00 | 2.00 | PASS |" in md
-    assert f"| b | l2 | 4 | 5.00e-02 | {C * 0.05:.2e} | 1.00 | 1.00 | 2.00 | FAIL |" in md
-    assert "| c | l2 | 1 | 1.00e-01 | 5.00e-03 | needs >= 2 levels | - | - | - |" in md
+    assert f"| a | l2 | 4 | 5.00e-02 | {C * 0.05**2:.2e} | 2.00 | 2.00 | 3 finest | 2.00 | 2.00 | PASS |" in md
+    assert f"| b | l2 | 4 | 5.00e-02 | {C * 0.05:.2e} | 1.00 | 1.00 | 3 finest | 1.00 | 2.00 | FAIL |" in md
+    assert "| c | l2 | 1 | 1.00e-01 | 5.00e-03 | needs >= 2 levels | - | all | needs >= 2 levels | - | - |" in md
     assert "c: a single refinement level, no slope (needs >= 2 levels)" in md
     assert "err_energy has no finite value" in md  # all-NaN norm is said, not drawn
     # time to reach: a needs k (2e-3/C)^-1.2 s for 2e-3; 1e-9 is beyond every curve

@@ -44,7 +44,8 @@ def _pad3(a: np.ndarray) -> np.ndarray:
 
 #: particle fields a method may give, by the [outputs] fields name that asks for them
 _PARTICLE_FIELDS = {"velocity": ("velocity",), "stress": ("stress", "von_mises"), "density": ("density",),
-                    "damage": ("damage",), "dilatation": ("dilatation",), "strain": ("strain",), "grad": ("grad_u",)}
+                    "damage": ("damage",), "dilatation": ("dilatation",), "strain": ("strain",), "grad": ("grad_u",),
+                    "eps_p": ("eps_p",)}
 
 
 def _particle_data(scene: Scene, problem, solution: ParticleSolution) -> dict[str, np.ndarray]:

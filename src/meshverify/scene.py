@@ -17,7 +17,7 @@ from .material import Material
 
 __all__ = ["Scene", "ProblemSpec", "NodeSpec", "MethodSpec", "OutputSpec", "FIELDS", "NORMS"]
 
-FIELDS = ("u", "exact", "error", "grad", "strain", "stress", "velocity", "density", "damage", "dilatation")
+FIELDS = ("u", "exact", "error", "grad", "strain", "stress", "velocity", "density", "damage", "dilatation", "eps_p")
 NORMS = ("l2", "h1", "energy", "max_abs", "nodal")
 
 

@@ -288,3 +288,45 @@ def damage_figure(x: np.ndarray, damage: np.ndarray, path: Path, title: str = ""
     if title:
         ax.set_title(title)
     return _save(fig, path)
+
+
+def final_state_figure(states: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]], path: Path) -> Path:
+    """Final states side by side: ``states[label] = (X (n, 2), point_data)`` with ``u`` (n, 3) and
+    optionally ``eps_p`` or ``von_mises``; one shared colour scale; and the outlines (largest x per
+    band of y, 40 bands) of every label on one axes."""
+    plt = _plt()
+    names = list(states)
+    key = next((k for k in ("eps_p", "von_mises") if all(k in d for _, d in states.values())), None)
+    fig, axes = plt.subplots(1, len(names) + 1, figsize=(2.2 * len(names) + 3.5, 5.0),
+                             gridspec_kw={"width_ratios": [1] * len(names) + [1.6]})
+    values = {n: (np.asarray(d[key]).ravel() if key else np.linalg.norm(d["u"], axis=1))
+              for n, (_, d) in states.items()}
+    vmax = max(float(np.nanmax(v)) for v in values.values()) or 1.0
+    sc = None
+    for ax, name in zip(axes[:-1], names, strict=True):
+        X, data = states[name]
+        x = X + np.asarray(data["u"])[:, :2]
+        sc = ax.scatter(x[:, 0] * 1e3, x[:, 1] * 1e3, c=values[name], s=4, cmap="viridis", vmin=0, vmax=vmax)
+        ax.set_aspect("equal")
+        ax.set_title(name, fontsize=8)
+        ax.set_xlabel("x or r [mm]", fontsize=7)
+        ax.tick_params(labelsize=7)
+    if sc is not None:
+        fig.colorbar(sc, ax=axes[:-1].tolist(), shrink=0.7, pad=0.02, label=key or "|u|")
+    ax = axes[-1]
+    for name in names:
+        X, data = states[name]
+        x = X + np.asarray(data["u"])[:, :2]
+        bands = np.linspace(x[:, 1].min(), x[:, 1].max(), 41)
+        idx = np.clip(np.digitize(x[:, 1], bands) - 1, 0, 39)
+        r = np.array([x[idx == b, 0].max() if np.any(idx == b) else np.nan for b in range(40)])
+        # a band can miss the outer node of its row: the outline is the largest over neighbouring bands
+        padded = np.concatenate([[np.nan], r, [np.nan]])
+        r = np.nanmax(np.vstack([padded[:-2], padded[1:-1], padded[2:]]), axis=0)
+        ax.plot(r * 1e3, 0.5 * (bands[1:] + bands[:-1]) * 1e3, label=name)
+    ax.set_xlabel("largest x or r [mm]")
+    ax.set_ylabel("height [mm]")
+    ax.set_title("deformed outline", fontsize=9)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, path)

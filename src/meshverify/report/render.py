@@ -107,7 +107,7 @@ def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> d
 
     kind = study.get("kind") or _infer_kind(df)
     sections: dict[str, list[Callable[[_Ctx], None]]] = {
-        "run": [_convergence, _cost, _quantities],
+        "run": [_convergence, _cost, _quantities, _final_state],
         "patch": [_patch],
         "modes": [_modes],
     }
@@ -258,8 +258,12 @@ def _summary(ctx: _Ctx, kind: str) -> None:
 
 
 def _convergence(ctx: _Ctx) -> None:
-    """Section: error vs h and vs n_dof per norm, and the rates table (fitted vs expected)."""
+    """Section: error vs h and vs n_dof per norm, and the rates table (fitted vs expected); absent when
+    the study measures no error norm (its results are then its quantities)."""
     doc = ctx.doc
+    if not _norms(ctx) or not any(f"err_{n}" in ctx.df.columns and np.isfinite(_num(ctx.df, f"err_{n}")).any()
+                                  for n in _norms(ctx)):
+        return
     doc.heading("Convergence")
     ok = ctx.ok
     if ok.empty:
@@ -346,7 +350,7 @@ def _cost(ctx: _Ctx) -> None:
                  "fields), next to what the solution costs:")
         fin = finest_rows(ok)
         doc.table(["label", "n_dof", "t_solution [s]", "t_verify [s]", "t_compile [s]"],
-                  [[curve_key(fin).loc[i], fmt_int(fin.loc[i, "n_dof"]), fmt(fin.loc[i, "t_solution"]),
+                  [[str(fin.loc[i, "curve"]), fmt_int(fin.loc[i, "n_dof"]), fmt(fin.loc[i, "t_solution"]),
                     fmt(fin.loc[i, "t_verify"]), fmt(fin.loc[i].get("t_compile", np.nan))] for i in fin.index])
     colour = ctx.colour()
     norms = [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()]
@@ -366,9 +370,10 @@ def _cost(ctx: _Ctx) -> None:
                         fmt(e[i])] for i in idx])
 
     levels = _levels(ctx)
-    doc.heading("Time to reach an error level", 3)
+    if norms:
+        doc.heading("Time to reach an error level", 3)
     if not norms:
-        doc.para("No error norm was measured: see the quantities' error against time below.")
+        pass  # no error norm: the quantities' error against time is drawn below
     elif not levels:
         doc.para("study.json gives no error_levels: no time-to-accuracy table.")
     else:
@@ -592,6 +597,34 @@ def _failures(ctx: _Ctx) -> None:
                      _value(r.get("method")), *[_value(r.get(c)) for c in swept], _value(r.get("status")),
                      _value(r.get("error")) if _present(r.get("error")) else "(no message recorded)"])
     doc.table(["run_id", "label", "problem", "method", *swept, "status", "error"], rows)
+
+
+def _final_state(ctx: _Ctx) -> None:
+    """Section (explicit runs with a displacement field): each curve's finest run in its final state,
+    side by side, coloured by the field that matters (equivalent plastic strain, else von Mises
+    stress, else |u|), and the deformed outline (largest first coordinate per height), read from each
+    run's fields.vtu. Absent when no run wrote one or the runs are static."""
+    ok = ctx.ok
+    if ok.empty or "run_id" not in ok.columns or not (ctx.out / "runs").is_dir():
+        return
+    fin = finest_rows(ok)
+    states = {}
+    for i in fin.index:
+        path = ctx.out / "runs" / str(fin.loc[i, "run_id"]) / "fields.vtu"
+        record = ctx.out / "runs" / str(fin.loc[i, "run_id"]) / "result.json"
+        if not path.is_file() or not record.is_file() or "dynamics" not in json.loads(record.read_text()):
+            continue
+        import meshio
+
+        mesh = meshio.read(path)
+        states[str(fin.loc[i, "curve"])] = (mesh.points[:, :2], mesh.point_data)
+    if not states:
+        return
+    ctx.doc.heading("Final state")
+    path = figs.final_state_figure(states, ctx.figdir / "final_state.png")
+    ctx.figure(path, "each label's finest run at the end time: nodes or particles at X + u, coloured by the "
+                     "equivalent plastic strain (else von Mises stress, else |u|); right: the deformed outline, "
+                     "the largest first coordinate (x or r) in each height band")
 
 
 def _environment(ctx: _Ctx) -> None:
