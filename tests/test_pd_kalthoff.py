@@ -69,5 +69,7 @@ def test_crack_path_angle_of_a_straight_damage_band():
 def test_kalthoff_without_dynamics_is_a_scene_error():
     with pytest.raises(SceneError) as err:
         run_scene(scene_from_dict(kw_scene(0.004, effects={})))
-    assert str(err.value).startswith("effects.dynamics")
-    assert "impact problem" in str(err.value)
+    # refused at load (capabilities): the problem declares explicit runs only
+    assert str(err.value).startswith("effects.dynamics = (missing) is required: problem 'kalthoff_winkler' is an "
+                                     "explicit-only problem")
+    assert str(err.value).endswith("allowed: [effects] dynamics = { cfl = ... } or {}")

@@ -133,10 +133,10 @@ def refusal(method: Method, problem: Problem, explicit: bool) -> tuple[str, str]
                                f"{problem.dimension}D; the method solves "
                                f"{', '.join(f'{d}D' for d in sorted(method.dimensions))})")
     if analysis not in problem.analyses:
-        only = ", ".join(sorted(problem.analyses))
-        return ("effects.dynamics" if explicit else "effects"), (
-            f"{'is declared' if explicit else 'is missing'}: problem {problem.name!r} is a {only} problem"
-            + ("" if explicit else " (declare [effects] dynamics)"))
+        if explicit:
+            return "effects.dynamics", f"is declared, but problem {problem.name!r} is a static problem only"
+        return "effects.dynamics", (f"is required: problem {problem.name!r} is an explicit-only problem ("
+                                    f"{problem.description})")
     if analysis not in method.analyses:
         return ("effects.dynamics" if explicit else "method.name"), (
             f"{'is declared' if explicit else 'needs effects.dynamics'}: method {method.name!r} runs "
@@ -159,9 +159,14 @@ def check_capabilities(method: Method, problem: Problem, explicit: bool) -> None
     if why is None:
         return
     key, reason = why
+    if key == "effects.dynamics" and "problem" in reason and ("static problem only" in reason
+                                                              or "explicit-only" in reason):
+        # another method would not help: the analysis itself is wrong for the problem
+        raise SceneError(key, "declared" if explicit else SceneError.MISSING,
+                         "no effects.dynamics" if explicit else "[effects] dynamics = { cfl = ... } or {}", reason)
     others = sorted(name for name, m in available_methods().items()
                     if name != method.name and refusal(m, problem, explicit) is None)
-    value = method.name if key == "method.name" else ("declared" if explicit else "(none)")
+    value = method.name if key == "method.name" else ("declared" if explicit else SceneError.MISSING)
     allowed = ("methods that can: " + ", ".join(others)) if others else \
         f"no installed method runs problem {problem.name!r} this way"
     raise SceneError(key, value, allowed, reason)
