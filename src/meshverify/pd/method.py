@@ -26,6 +26,7 @@ import numpy as np
 from ..context import RunContext
 from ..dynamics import integrate, time_step
 from ..errors import SceneError, SolveError
+from ..material import von_mises
 from ..methods import Method, register_method
 from ..schema import Option
 from ..solution import ParticleSolution
@@ -91,8 +92,7 @@ def _body_solution(ctx: RunContext, system: PDSystem, u: np.ndarray, extra: dict
     if system.dim == 2 and "stress" in ctx.scene.outputs.fields:
         s = problem.material.stress(grad[body])
         fields["stress"] = np.column_stack([s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]])
-        fields["von_mises"] = np.sqrt(s[:, 0, 0] ** 2 - s[:, 0, 0] * s[:, 1, 1] + s[:, 1, 1] ** 2
-                                      + 3 * s[:, 0, 1] ** 2)
+        fields["von_mises"] = von_mises(s)
     fields.update({k: v[body] for k, v in extra.items()})
     sol = ParticleSolution("pd", x[body], u[body], fields, history, frames)
     sol.horizon = system.bonds.delta  # type: ignore[attr-defined]  (crack-path fits measure in horizons)
@@ -114,7 +114,7 @@ def run_system(ctx: RunContext, system: PDSystem) -> ParticleSolution:
     if "fracture" in declared:
         with ctx.effect("fracture") as params:
             fracture = Fracture.of(system, params)
-            stop = getattr(ctx.problem, "fracture_stop", None) or (lambda hist: False)
+            stop = ctx.problem.fracture_stop
             u, hist = sequential_fracture(system, fracture, stop, max_events=ctx.options["max_breaks"])
             extra["damage"] = fracture.damage(system.bonds)
             history = {"t": np.arange(len(hist.load_factor), dtype=float), "load_factor": hist.load_factor,

@@ -152,9 +152,9 @@ def build_system(problem, spacing: float, opts: dict, dynamic: bool = False, pha
     x = particles.x
     n, dim = x.shape
     model_class = get_model(opts["model"])
-    mat = PDMaterial.of(dim, delta, problem.material, float(problem.params.get("A", 1.0)))
+    mat = PDMaterial.of(dim, delta, problem.material, float(problem.cross_section_area()))
     model_class.check(mat)
-    cracks = problem.precracks() if hasattr(problem, "precracks") else []
+    cracks = problem.precracks()
     with phase("neighbors"):
         bonds = build_bonds(x, dx, delta, opts["volume_correction"], cracks)
     prescribed = np.zeros((n, ncomp), bool)
