@@ -145,8 +145,8 @@ def test_a_method_ignoring_the_time_step_limit_is_fail(tmp_path, broken_methods)
 # ---- near-incompressibility: locking factors on plane-strain Cook's ----------------------------
 
 def test_locking_factor_p1_above_10_and_q2_locks_far_less_on_plane_strain_cooks(tmp_path):
-    """u_y(48, 52) at nu = 0.4999 against 0.3, h = 4 (the quick suite's h; the full suite's h = 2
-    is in reports/hard_cases), reference FEM Q2 extrapolated from h = 4, 2, 1 per nu. Theory: P1
+    """u_y(48, 52) at nu = 0.4999 against 0.3, h = 4 (the suite's h), reference FEM Q2
+    extrapolated from h = 4, 2, 1 per nu (the full suite checks it against P2). Theory: P1
     locks (error -> O(1) as nu -> 1/2), Q2 hardly (its error stays of the order of the nu = 0.3 error)."""
     runs = [r for r in inc.expand_cooks((0.4999,), True)
             if r.role == "reference" and r.tag.startswith("Q2") or r.label in ("fem-P1", "fem-Q2")]

@@ -8,7 +8,8 @@ Folders::
     DIR/results.parquet            one row per (case, label, level): verdict, number, message, run
     DIR/stability.json             cases (what is hard, knob, criterion), command, duration, counts
     DIR/raw/<kind>/runs/<key>/     the runs (result.json, ...), shared by every case that uses them
-    DIR/raw/<kind>/results.parquet the study table of the runs of that kind (meshverify.studies)
+    DIR/raw/<kind>/<case>.parquet  the study table of the case's runs of that kind (meshverify.studies;
+                                   raw/<kind>/results.parquet is the table of the last case that ran)
 
 A scene the loader refuses is not run: its verdict is DIAGNOSED at load with the loader's message.
 Scenes that two cases share (the same validated scene) run once.
@@ -56,8 +57,9 @@ def _matches(label: str, methods: Sequence[str] | None) -> bool:
 
 
 def execute(runs: list[CaseRun], out: Path, jobs: int = 1, scheduler: str | None = None, force: bool = False,
-            progress: bool = True) -> list[Outcome]:
-    """Validate and execute ``runs`` through ``meshverify.studies``; one Outcome per run."""
+            progress: bool = True, name: str | None = None) -> list[Outcome]:
+    """Validate and execute ``runs`` through ``meshverify.studies``; one Outcome per run. With a
+    ``name``, the study table of these runs is also kept as ``DIR/raw/<kind>/<name>.parquet``."""
     from ..loader import scene_from_dict
     from ..studies import run_study, study_from_dict
 
@@ -91,8 +93,12 @@ def execute(runs: list[CaseRun], out: Path, jobs: int = 1, scheduler: str | None
         study = study_from_dict({"name": f"stability-{kind}", "kind": kind, "base": {},
                                  "sweep": {"zip": zipped}})
         folder = out / "raw" / kind
-        run_study(study, folder, jobs=jobs, scheduler=scheduler, force=force, progress=progress,
-                  command="meshverify stability")
+        summary = run_study(study, folder, jobs=jobs, scheduler=scheduler, force=force, progress=progress,
+                            command="meshverify stability")
+        if name:
+            from ..studies import _write_parquet
+
+            _write_parquet(folder / f"{name}.parquet", summary["table"])
         for ident, srun in zip(idents, study.runs, strict=True):
             run_dir = folder / "runs" / srun.key
             try:
@@ -165,14 +171,14 @@ def run_suite(
             continue
         runs = [r for r in runs if r.role != "test" or r.label in keep]
         log(f"case     {case.name}: {len(runs)} runs ({case.knob} = {', '.join(map(_level_str, levels))})")
-        outcomes = execute(runs, out, jobs, scheduler, force, progress)
+        outcomes = execute(runs, out, jobs, scheduler, force, progress, name=case.name)
         latest = outcomes
-        for _ in range(_MAX_ROUNDS if case.follow_up is not None else 0):  # the case decides when to stop
+        for rnd in range(1, 1 + (_MAX_ROUNDS if case.follow_up is not None else 0)):  # the case decides when to stop
             extra = [x for o in latest for x in case.follow_up(o)]
             if not extra:
                 break
             log(f"case     {case.name}: {len(extra)} follow-up runs")
-            latest = execute(extra, out, jobs, scheduler, force, progress)
+            latest = execute(extra, out, jobs, scheduler, force, progress, name=f"{case.name}-follow-up-{rnd}")
             outcomes += latest
         rows += verdict_rows(case, outcomes)
         meta_cases.append({"name": case.name, "title": case.title, "hard": case.hard, "knob": case.knob,

@@ -53,7 +53,7 @@ def _method(m: dict) -> dict:
 
 # ---- Cook's membrane --------------------------------------------------------------------------
 
-COOKS_H, COOKS_H_QUICK = 2.0, 4.0
+COOKS_H, COOKS_H_QUICK = 4.0, 4.0
 REF_ELEMENTS, REF_ELEMENTS_QUICK = ("Q2", "P2"), ("Q2",)
 
 
