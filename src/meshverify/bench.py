@@ -162,7 +162,8 @@ def _run_sph_case(case: dict) -> dict:
     def scene(n_steps: int) -> dict:
         return {"name": "bench-sph", "problem": {"name": "oscillating_plate"}, "nodes": {"kind": "grid", "spacing": dx},
                 "method": {"name": "sph", "formulation": "total_lagrangian"},
-                "effects": {"dynamics": {"dt": dt, "t_end": n_steps * dt}}, "outputs": {"norms": [], "vtu": False}}
+                "effects": {"dynamics": {"dt": dt, "t_end": n_steps * dt}},
+                "outputs": {"norms": [], "vtu": False, "quantities": False}}
 
     run_scene(scene_from_dict(scene(5)))  # warm-up: compiled kernels loaded, not timed
     record = run_scene(scene_from_dict(scene(steps)))

@@ -220,6 +220,7 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
         "norms": Option("list[str]", ["l2", "h1", "energy", "max_abs"], "error norms", choices=NORMS),
         "frames": Option("int", 0, "frames of a dynamic run written as XDMF", low=0, low_inclusive=True),
         "vtu": Option("bool", True, "write fields.vtu"),
+        "quantities": Option("bool", True, "measure the problem's quantities of interest"),
     }
     outputs = validate_table(_table(data, "outputs", False), out_schema, "outputs.")
 
@@ -232,7 +233,7 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
         effects=MappingProxyType({k: _freeze(v) for k, v in effects.items()}),
         outputs=OutputSpec(
             fields=tuple(outputs["fields"]), norms=tuple(outputs["norms"]),
-            frames=outputs["frames"], vtu=outputs["vtu"],
+            frames=outputs["frames"], vtu=outputs["vtu"], quantities=outputs["quantities"],
         ),
         source=source,
     )

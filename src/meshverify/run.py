@@ -266,14 +266,18 @@ def measure(record: dict[str, Any], ctx: RunContext, solution: Solution) -> None
     else:
         ctx.notes.append(f"problem {problem.name!r} has no exact solution: errors are not computed")
     declared = set(scene.effects)
-    record["quantities"] = {q.name: q.measure(solution) for q in problem.quantities() if q.applies(declared)}
+    if scene.outputs.quantities:
+        record["quantities"] = {q.name: q.measure(solution) for q in problem.quantities() if q.applies(declared)}
+    else:
+        ctx.notes.append("quantities not measured (outputs.quantities = false)")
     bad = {**{f"errors.{k}": v for k, v in record["errors"].items()},
            **{f"quantities.{k}": v["value"] for k, v in record["quantities"].items()}}
     bad = {k: v for k, v in bad.items() if not math.isfinite(v)}
     if bad:
         raise SolveError(f"{', '.join(sorted(bad))} {'is' if len(bad) == 1 else 'are'} not finite "
                          f"({', '.join(f'{v}' for v in bad.values())}): the solution cannot be measured there "
-                         "(a point outside the solution's reach, or a diverged run); nothing is reported as ok")
+                         "(a point outside the solution's reach, a run too short for the quantity, or a diverged "
+                         "run); nothing is reported as ok")
     if solution.info:
         record["dynamics"] = dict(solution.info)
     if solution.history:

@@ -66,6 +66,8 @@ class OutputSpec:
     norms: tuple[str, ...]
     frames: int = 0
     vtu: bool = True
+    #: measure the problem's quantities of interest (a benchmark of a few steps switches them off)
+    quantities: bool = True
 
 
 @dataclass(frozen=True)

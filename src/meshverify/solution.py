@@ -67,8 +67,8 @@ class ParticleSolution(Solution):
     stress, density, damage, dilatation, grad_u); ``history``: name -> (n_samples,) time series of
     an explicit run; ``frames``: (t, point_data) snapshots for a time series file; ``info``: facts
     of the run that go into result.json under "dynamics" (steps, dt, energy drift...). Off the
-    particles, u is interpolated linearly (Delaunay in 2D, piecewise linear in 1D, nearest particle
-    outside the hull) and grad u from the ``grad_u`` field the same way.
+    particles, u is interpolated linearly (Delaunay in 2D and 3D, piecewise linear in 1D, a local linear
+    least-squares fit outside the hull) and grad u from the ``grad_u`` field the same way.
     """
 
     def __init__(self, method: str, x: np.ndarray, u: np.ndarray, fields: dict[str, np.ndarray] | None = None,
@@ -103,13 +103,28 @@ class ParticleSolution(Solution):
             order = np.argsort(self._x[:, 0])
             out = np.column_stack([np.interp(x[:, 0], self._x[order, 0], c[order]) for c in flat.T])
         else:
-            from scipy.interpolate import LinearNDInterpolator, NearestNDInterpolator
+            from scipy.interpolate import LinearNDInterpolator
 
             out = LinearNDInterpolator(self._x, flat)(x)
             bad = ~np.isfinite(out).all(axis=1)
             if bad.any():
-                out[bad] = NearestNDInterpolator(self._x, flat)(x[bad])
+                out[bad] = self._extrapolate(flat, x[bad])
         return out.reshape((len(x),) + data.shape[1:])
+
+    def _extrapolate(self, flat: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Values at points outside the particles' hull (the material surface lies half a spacing
+        beyond the outer particles): a linear least-squares fit u ~ a + B (X - x) over the
+        3 (dim + 1) nearest particles, exact for linear fields, instead of the nearest particle's
+        value (which is off by dx/2 times the gradient). flat (n, k) -> (m, k)."""
+        from scipy.spatial import cKDTree
+
+        k = min(len(self._x), 3 * (self.dim + 1))
+        _, idx = cKDTree(self._x).query(x, k=k)
+        idx = np.asarray(idx).reshape(len(x), k)
+        A = np.concatenate([np.ones((len(x), k, 1)), self._x[idx] - x[:, None, :]], axis=2)  # (m, k, dim + 1)
+        AtA = np.einsum("mki,mkj->mij", A, A)
+        Atf = np.einsum("mki,mkc->mic", A, flat[idx])
+        return np.linalg.solve(AtA, Atf)[:, 0, :]  # the constant term: the fit's value at x
 
     def evaluate(self, x: np.ndarray) -> np.ndarray:
         return self._interpolate(self._u, x)
