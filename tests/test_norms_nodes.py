@@ -115,3 +115,15 @@ def test_perturbed_jitter_is_bounded_and_keeps_boundary_nodes():
     shift = np.abs(pert.points - grid.points)
     assert shift.max() <= 0.03 + 1e-15 and shift.max() > 0.02
     assert np.array_equal(pert.points[grid.on_boundary], grid.points[grid.on_boundary])
+
+
+def test_particle_values_off_the_hull_are_a_linear_fit_not_the_nearest_particle():
+    from meshverify.solution import ParticleSolution
+
+    # cell-centred particles of the unit square at dx = 0.1: the edge x = 1 lies dx/2 beyond the last column
+    x = np.stack(np.meshgrid(np.arange(10) + 0.5, np.arange(10) + 0.5), -1).reshape(-1, 2) * 0.1
+    u = np.column_stack([1 + 2 * x[:, 0] - x[:, 1], 3 * x[:, 1]])
+    points = np.array([[1.0, 0.5], [1.0, 1.0], [0.0, 0.0]])
+    exact = np.column_stack([1 + 2 * points[:, 0] - points[:, 1], 3 * points[:, 1]])
+    sol = ParticleSolution("pd", x, u)
+    assert np.abs(sol.evaluate(points) - exact).max() < 1e-12  # the nearest particle would be 0.1 off
