@@ -176,7 +176,8 @@ def test_frames_history_and_fields_are_written(tmp_path):
 
 
 @pytest.mark.parametrize("scene, key, text", [
-    ({"effects": {}}, "effects.dynamics", "method 'sph' solves explicit dynamics"),
+    # refused at load: the plate is an explicit-only problem
+    ({"effects": {}}, "effects.dynamics", "is required: problem 'oscillating_plate' is an explicit-only problem"),
     ({"method": {"name": "sph", "formulation": "total_lagrangian"},
       "effects": {"dynamics": {}, "artificial_stress": {}}}, "effects.artificial_stress", "updated-Lagrangian"),
     ({"method": {"name": "sph", "formulation": "eulerian"}}, "method.formulation", "total_lagrangian"),

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from typing import Any
 
-__all__ = ["MeshverifyError", "SceneError", "SolveError"]
+__all__ = ["MeshverifyError", "SceneError", "SolveError", "NotMeasurableError"]
 
 
 class MeshverifyError(Exception):
@@ -54,3 +54,9 @@ SceneError.MISSING = _MISSING  # type: ignore[attr-defined]
 
 class SolveError(MeshverifyError):
     """A run that cannot go on (singular system, diverging run): the message is the diagnosis."""
+
+
+class NotMeasurableError(MeshverifyError):
+    """A quantity of interest that this run cannot measure (a period in a run shorter than one, a
+    crack angle without a crack): the record keeps it with ``value = null`` and this reason, so the
+    gap is stated, never a silent NaN."""

@@ -270,8 +270,11 @@ def measure(record: dict[str, Any], ctx: RunContext, solution: Solution) -> None
         record["quantities"] = {q.name: q.measure(solution) for q in problem.quantities() if q.applies(declared)}
     else:
         ctx.notes.append("quantities not measured (outputs.quantities = false)")
+    for name, q in record["quantities"].items():
+        if q.get("not_measured"):
+            ctx.notes.append(f"quantity {name} not measured: {q['not_measured']}")
     bad = {**{f"errors.{k}": v for k, v in record["errors"].items()},
-           **{f"quantities.{k}": v["value"] for k, v in record["quantities"].items()}}
+           **{f"quantities.{k}": v["value"] for k, v in record["quantities"].items() if not v.get("not_measured")}}
     bad = {k: v for k, v in bad.items() if not math.isfinite(v)}
     if bad:
         raise SolveError(f"{', '.join(sorted(bad))} {'is' if len(bad) == 1 else 'are'} not finite "

@@ -106,6 +106,12 @@ class Bar1D(Problem):
         step = float(self.v0) * float(self.t_pulse) * float(self.L) / self.wave_speed
         t1 = arrival_time(h["t"], h["u_quarter"], 0.5 * step)
         t3 = arrival_time(h["t"], h["u_three_quarter"], 0.5 * step)
+        if not (np.isfinite(t1) and np.isfinite(t3)):
+            from ..errors import NotMeasurableError
+
+            raise NotMeasurableError(
+                f"the wave front did not reach x = 3L/4 by t = {float(h['t'][-1]):.4g}: run it to at least "
+                f"{0.75 * float(self.L) / self.wave_speed:.4g} (effects.dynamics.t_end)")
         return 0.5 * float(self.L) / (t3 - t1)
 
     def quantities(self) -> list[Quantity]:

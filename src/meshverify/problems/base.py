@@ -72,8 +72,15 @@ class Quantity:
         others = set(effects) - set(self.requires) - set(self.tolerates)
         return set(self.requires) <= set(effects) and not any(EFFECTS[e].physical for e in others if e in EFFECTS)
 
-    def measure(self, solution: Solution) -> dict[str, float]:
-        value = float(self.evaluate(solution))
+    def measure(self, solution: Solution) -> dict[str, Any]:
+        """{value, reference, rel_error}; a quantity the run cannot measure (``NotMeasurableError``) is
+        {value: None, reference, rel_error: None, not_measured: the reason}."""
+        from ..errors import NotMeasurableError
+
+        try:
+            value = float(self.evaluate(solution))
+        except NotMeasurableError as exc:
+            return {"value": None, "reference": float(self.reference), "rel_error": None, "not_measured": str(exc)}
         rel = abs(value - self.reference) / abs(self.reference) if self.reference else abs(value)
         return {"value": value, "reference": float(self.reference), "rel_error": float(rel)}
 

@@ -48,6 +48,17 @@ def first_mode_shape(x: np.ndarray, L: float) -> np.ndarray:
     return f(np.asarray(x, float)) / f(L)
 
 
+def _measured_period(solution) -> float:
+    """The period from the tip history; NotMeasurableError when the run holds no zero crossing."""
+    T = period_from_crossings(solution.history["t"], solution.history["tip_uy"])
+    if not np.isfinite(T):
+        from ..errors import NotMeasurableError
+
+        raise NotMeasurableError(f"the run (to t = {float(solution.history['t'][-1]):.4g}) holds no zero crossing of "
+                            "the tip: run it for at least half a period (effects.dynamics.t_end)")
+    return T
+
+
 def period_from_crossings(t: np.ndarray, y: np.ndarray) -> float:
     """Period of an oscillation y(t) that starts at y(0) = 0: the times of its zero crossings
     after t = 0 (linear interpolation) are T/2, T, 3T/2, ...; a least-squares fit of them
@@ -128,6 +139,6 @@ class OscillatingPlate(Problem):
     def quantities(self) -> list[Quantity]:
         reference, source = self.reference_period()
         return [Quantity("period", reference,
-                         lambda s: period_from_crossings(s.history["t"], s.history["tip_uy"]),
+                         _measured_period,
                          "first-mode period from the tip displacement's zero crossings",
                          source, requires=("dynamics",))]
