@@ -428,6 +428,24 @@ def _shape_np(code: int, q: float) -> float:
     return _shape(code, q)[0]
 
 
+def _correction_inverse(A: np.ndarray, X: np.ndarray, h: float) -> np.ndarray:
+    """Inverse of the Randles-Libersky / Bonet-Lok correction matrices A (n, d, d); a particle whose
+    neighbours do not span the plane (too few within the kernel's support, e.g. a body only a particle
+    or two thick) has a singular A, which is a diagnosis, not a LinAlgError."""
+    det = np.linalg.det(A)
+    scale = np.abs(A).reshape(len(A), -1).max(axis=1) ** A.shape[1]
+    bad = ~(np.abs(det) > 1e-10 * scale)
+    if bad.any():
+        from ..errors import SolveError
+
+        k = int(np.flatnonzero(bad)[0])
+        raise SolveError(
+            f"sph: the corrected-gradient matrix of {int(bad.sum())} particle(s) is singular (first: particle {k} at "
+            f"{np.round(X[k], 6).tolist()}): their neighbours within the support do not span the plane, the body is "
+            f"too thin for the spacing or h = {h:.4g}; use a smaller nodes.spacing or method.gradient = 'plain'")
+    return np.linalg.inv(A)
+
+
 class TotalLagrangian(_Base):
     """Total-Lagrangian SPH with corrected gradients (see the module docstring).
 
@@ -469,7 +487,7 @@ class TotalLagrangian(_Base):
             if gradient == "corrected":
                 vdw = self.V[pairs.cols][:, None] * dW
                 A = np.add.reduceat((-rel)[:, :, None] * vdw[:, None, :], self.indptr[:-1], axis=0)  # (n, 2, 2)
-                Ainv_T = np.swapaxes(np.linalg.inv(A), 1, 2)
+                Ainv_T = np.swapaxes(_correction_inverse(A, self.X, self.h), 1, 2)
                 dW = np.einsum("kab,kb->ka", Ainv_T[pairs.rows], dW)
             self.G = np.ascontiguousarray(dW)
             self.rev = _reverse(self.indptr, pairs.rows, pairs.cols)
@@ -514,7 +532,7 @@ class TotalLagrangian(_Base):
         if gradient == "corrected":
             vdw = self.V[cols][:, None] * dW
             A = np.add.reduceat((-rel)[:, :, None] * vdw[:, None, :], self.indptr[:-1], axis=0)
-            dW = np.einsum("kab,kb->ka", np.swapaxes(np.linalg.inv(A), 1, 2)[rows], dW)
+            dW = np.einsum("kab,kb->ka", np.swapaxes(_correction_inverse(A, self.X, self.h), 1, 2)[rows], dW)
         self.G = np.ascontiguousarray(dW)
         key = (rows * n + cols) * 2 + flag
         srt = np.argsort(key)
