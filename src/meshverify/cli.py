@@ -42,8 +42,13 @@ def format_result(record: dict[str, Any]) -> str:
     if record["errors"]:
         lines.append("errors   " + "   ".join(f"{k} {v:.3e}" for k, v in record["errors"].items()))
     for name, q in record["quantities"].items():
-        lines.append(f"quantity {name} = {q['value']:.6g}   reference {q['reference']:.6g}   "
-                     f"rel. error {q['rel_error']:.2e}")
+        if q.get("not_measured"):
+            lines.append(f"quantity {name} not measured: {q['not_measured']}")
+        elif q.get("reference") is None:
+            lines.append(f"quantity {name} = {q['value']:.6g}   (no reference)")
+        else:
+            lines.append(f"quantity {name} = {q['value']:.6g}   reference {q['reference']:.6g}   "
+                         f"rel. error {q['rel_error']:.2e}")
     t = record["timings"]
     lines.append("timings  " + "   ".join(f"{k} {v:.3f}s" for k, v in t.items() if v or k == "total"))
     if record["effects"]:

@@ -514,7 +514,8 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
         for clock in ("t_solution", "t_verify", "t_compile"):  # the two clocks, compilation apart
             row[clock] = (rec.get("cost") or {}).get(clock, np.nan)
         for q, v in (rec.get("quantities") or {}).items():
-            row[f"q_{q}_value"], row[f"q_{q}_rel_error"] = v["value"], v["rel_error"]
+            row[f"q_{q}_value"] = v["value"] if v.get("value") is not None else np.nan
+            row[f"q_{q}_rel_error"] = v["rel_error"] if v.get("rel_error") is not None else np.nan
         if study.kind == "patch":
             m = run.scene["method"]
             gauss = m.get("integration") == "gauss"

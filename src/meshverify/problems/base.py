@@ -55,7 +55,8 @@ class Quantity:
     """A quantity of interest: ``evaluate(solution)`` -> float, compared with ``reference``."""
 
     name: str
-    reference: float
+    #: the reference value, or None for a quantity reported by its value only
+    reference: float | None
     evaluate: Callable[[Solution], float]
     description: str = ""
     source: str = ""
@@ -77,10 +78,13 @@ class Quantity:
         {value: None, reference, rel_error: None, not_measured: the reason}."""
         from ..errors import NotMeasurableError
 
+        reference = None if self.reference is None else float(self.reference)
         try:
             value = float(self.evaluate(solution))
         except NotMeasurableError as exc:
-            return {"value": None, "reference": float(self.reference), "rel_error": None, "not_measured": str(exc)}
+            return {"value": None, "reference": reference, "rel_error": None, "not_measured": str(exc)}
+        if reference is None:
+            return {"value": value, "reference": None, "rel_error": None}
         rel = abs(value - self.reference) / abs(self.reference) if self.reference else abs(value)
         return {"value": value, "reference": float(self.reference), "rel_error": float(rel)}
 

@@ -40,6 +40,7 @@ DNI zero-energy) pattern lives.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import ClassVar
 
 import numpy as np
@@ -151,7 +152,6 @@ class TaylorBar(Problem):
     has_exact = False
     expected_rates: ClassVar[dict] = {}
     analyses: ClassVar[frozenset[str]] = frozenset({"explicit"})
-    dynamic_only = True  # the name before ``analyses`` (kept for the committed base.py)
     parameters: ClassVar[dict[str, Option]] = {
         "L0": Option("float", 32.4e-3, "initial length (m)", low=0.0),
         "R0": Option("float", 3.2e-3, "initial radius (m); the half width in plane strain", low=0.0),
@@ -200,6 +200,10 @@ class TaylorBar(Problem):
         def current(s):
             return np.asarray(s.nodes, float)[:, :2] + np.asarray(s.values, float)[:, :2]
 
+        def outer(s, axis):
+            # the material surface: particle methods carry their particles dx/2 inside it
+            return float(np.max(current(s)[:, axis])) + float((s.info or {}).get("surface_offset", 0.0))
+
         def frac(name, sign=1.0):
             return lambda s: sign * _final(s.history, name) / E0
 
@@ -216,11 +220,11 @@ class TaylorBar(Problem):
 
         wall = ("dynamics", "contact", "plasticity")
         ref, en = REFERENCE, REFERENCE["energy"]
-        return [
-            Quantity("final_length", ref["final_length"]["extrapolated"], lambda s: float(np.max(current(s)[:, 1])),
+        quantities = [
+            Quantity("final_length", ref["final_length"]["extrapolated"], lambda s: outer(s, 1),
                      "final length L_f = largest z of the bar (m)", _SOURCE + ", Richardson", requires=wall),
             Quantity("mushroom_radius", ref["mushroom_radius"]["extrapolated"],
-                     lambda s: float(np.max(current(s)[:, 0])), "mushroom radius R_f = largest r (m)",
+                     lambda s: outer(s, 0), "mushroom radius R_f = largest r (m)",
                      _SOURCE + ", Richardson", requires=wall),
             Quantity("eps_p_block", ref["eps_p_block"]["extrapolated"], self.block_strain,
                      "equivalent plastic strain averaged over R <= 0.2 R0, Z <= 0.02 L0 (primary)",
@@ -240,3 +244,7 @@ class TaylorBar(Problem):
             Quantity("energy_balance", 0.0, balance, "(H(t_end) - H(0)) / E0, H = K + U - W_ext - W_bc - W_c",
                      "conservation", requires=("dynamics",), tolerates=("contact", "plasticity")),
         ]
+        if not self.axisymmetric:  # the plane-strain half plate: no independent reference, values only
+            quantities = [q if q.name == "energy_balance" else replace(q, reference=None, source="")
+                          for q in quantities]
+        return quantities
