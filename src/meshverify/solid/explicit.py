@@ -274,6 +274,12 @@ class TotalLagrangianSolid:
         else:
             self._groups = None
         self.K_stab = ops.K_stab.tocsr() if ops.K_stab is not None else None
+        # the stabilisation is linear and fixed: its Gershgorin bound (rows add at most their absolute
+        # sums) is computed once, not at every step
+        self._stab_omega2 = 0.0
+        if self.K_stab is not None:
+            row = np.asarray(abs(self.K_stab).sum(axis=1)).ravel()
+            self._stab_omega2 = float(np.max(np.maximum(row[:n], row[n:]) / self.mass))
         # state
         self.F = _identities(q)  # F (unbarred) of the last forces call; all (q, 3, 3) C-contiguous
         self._Fbar_old = _identities(q)
@@ -371,10 +377,7 @@ class TotalLagrangianSolid:
             f[:, 0] -= fs[:n]
             f[:, 1] -= fs[n:]
         omega2 = self.p_modulus * float(np.max(self._r / self.mass))
-        if self.K_stab is not None:  # its rows add at most their absolute sums (Gershgorin)
-            n = len(f)
-            row = np.asarray(abs(self.K_stab).sum(axis=1)).ravel()
-            omega2 += float(np.max(np.maximum(row[:n], row[n:]) / self.mass))
+        omega2 += self._stab_omega2  # MSCNI's linear stabilisation (Gershgorin, computed once)
         self._dt_crit = 2.0 / math.sqrt(omega2) if omega2 > 0 else math.inf
         self.F, self._Fraw = self._Fraw, self.F
         self._Fbar_old, self._Fbar_new = self._Fbar_new, self._Fbar_old
