@@ -1,7 +1,9 @@
 """What computed a result: a fingerprint of the code and of the numerical libraries.
 
 ``code_fingerprint()`` hashes the source of every module of the installed ``meshverify`` and
-``fem_reference`` packages (sha256 over sorted (relative path, bytes) pairs; 16 hex digits) and
+``fem_reference`` packages that can change a run's numbers (sha256 over sorted (relative path,
+bytes) pairs; 16 hex digits; the report renderer, the command line and the suite drivers, which
+read or launch runs but compute none of their numbers, are left out: ``_NOT_RUN``) and
 records the versions of the numerical dependencies and, where the source is a git work tree, the
 commit and whether it has uncommitted changes (informational: the hash is what counts, so an
 edit that was never committed still changes it). A cached run is reused only when its record
@@ -26,6 +28,10 @@ DEPENDENCIES = ("numpy", "scipy", "scikit-fem", "numba", "meshio", "sympy", "pya
 _PACKAGES = ("meshverify", "fem_reference")
 
 
+#: paths (relative to the meshverify package) that never compute a run's numbers
+_NOT_RUN = ("report/", "stability/", "cli.py", "__main__.py", "bench.py")
+
+
 def _source_hash() -> str:
     h = hashlib.sha256()
     for name in _PACKAGES:
@@ -34,6 +40,9 @@ def _source_hash() -> str:
         except ImportError:
             continue
         for path in sorted(root.rglob("*.py")):
+            rel = path.relative_to(root).as_posix()
+            if name == "meshverify" and rel.startswith(_NOT_RUN):
+                continue
             h.update(f"{name}/{path.relative_to(root).as_posix()}\0".encode())
             h.update(path.read_bytes())
             h.update(b"\0")
