@@ -1,4 +1,5 @@
-"""The ``meshverify`` command: run | problems | methods | effects.
+"""The ``meshverify`` command (also ``python -m meshverify``): run | study | report | patch | modes |
+bench | stability | problems | methods | effects; ``meshverify COMMAND --help`` for each.
 
 Errors in the input are printed as one line (``error: ...``) with exit code 2 and no traceback;
 a run that fails while solving prints its diagnosis and exits with 1 (``--debug`` shows the
