@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from meshverify.methods import Method, _METHODS, get_method, register_method
+from meshverify.methods import _METHODS, Method, get_method, register_method
 from meshverify.solution import ParticleSolution, Solution
 from meshverify.stability import available_cases, get_case
 from meshverify.stability.cases import c2_incompressibility as inc

@@ -23,6 +23,7 @@ DEGRADED above, with the factor.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
@@ -101,9 +102,9 @@ def judge_cooks(o: Outcome, outcomes: list[Outcome]) -> Judgement:
     base = find(outcomes, "baseline", label=o.run.label)
     easy = abs(quantity_of(base, "uy_mid_right") - ref0["value"]) / abs(ref0["value"]) if usable(base) else None
     j = ratio_judgement(err, easy, BOUND, "u_y(48, 52) relative error", FLOOR)
+    check = f", P2 differs by {ref['spread_p2']:.2g}" if math.isfinite(ref["spread_p2"]) else ""
     note = (f"; reference u_y = {ref['value']:.6g} (Q2 Richardson, order {ref['order']:.2f}, estimate "
-            f"{ref['error_estimate']:.2g}" + (f", P2 differs by {ref['spread_p2']:.2g}" if ref['spread_p2'] == ref['spread_p2']
-                                              else "") + ")")
+            f"{ref['error_estimate']:.2g}{check})")
     return Judgement(j.verdict, j.value, j.measure, j.bound, j.message + note)
 
 

@@ -16,7 +16,6 @@ suggestion led.
 
 from __future__ import annotations
 
-
 import re
 from collections.abc import Sequence
 
