@@ -235,11 +235,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
         rates = rates_table(summary["table"], study.norms, study.expected_rates, asymptotic=study.asymptotic)
         if len(rates):
             print(f"{'label':22s} {'norm':7s} {'levels':>6s} {'finest err':>10s} {'rate':>6s} {'finest 3':>8s} "
-                  f"{'expected':>8s}  result")
+                  f"{'judged on':>10s} {'rate':>6s} {'expected':>8s}  result")
             for _, r in rates.iterrows():
                 exp = "-" if not np.isfinite(r["expected"]) else f"{r['expected']:.1f}"
+                judged = r["fitted_range"] if r["range"].startswith("h <=") else (
+                    r["fitted_finest3"] if r["range"] == "3 finest" else r["fitted"])
                 print(f"{r['curve']:22s} {r['norm']:7s} {r['levels']:6d} {r['err_finest']:10.3e} {r['fitted']:6.2f} "
-                      f"{r['fitted_finest3']:8.2f} {exp:>8s}  {r['result']}"
+                      f"{r['fitted_finest3']:8.2f} {r['range']:>10s} {judged:6.2f} {exp:>8s}  {r['result']}"
                       + (f": {r['reason']}" if r["reason"] else ""))
     if not args.no_report:
         return _render(args.out)
