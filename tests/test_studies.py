@@ -133,3 +133,29 @@ def test_an_expected_rate_for_no_curve_is_refused_at_load():
     with pytest.raises(SceneError) as err:
         study_from_dict(data)
     assert str(err.value).startswith("expected_rates.fem-P3 = {'l2': 2.0} names no curve of this study (a typo?)")
+
+
+def test_strict_study_and_patch_exit_1_with_one_line_per_failure(tmp_path, cli):
+    study = tmp_path / "s.toml"
+    study.write_text('''name = "strict"
+description = "one rate FAIL and two failed runs"
+duration = "seconds"
+norms = ["l2"]
+[base]
+problem = { name = "poisson_sine" }
+nodes = { kind = "grid", spacing = 0.25 }
+outputs = { norms = ["l2"], vtu = false }
+[sweep]
+methods = [{ name = "fem", element = "P1" }, { name = "rkpm", integration = "scni", basis = 2, support = 1.2, label = "broken" }]
+product = { "nodes.spacing" = [0.25, 0.125] }
+[expected_rates]
+"fem-P1" = { l2 = 3.0 }
+''')
+    code, out, err = cli("study", study, "--out", tmp_path / "out", "--strict", "--no-report", "--no-progress")
+    lines = [ln for ln in err.splitlines() if ln.startswith(("rate FAIL", "failed run"))]
+    assert code == 1 and len(lines) == 3  # two failed runs of "broken", fem-P1's l2 rate 2 against 3
+    assert "rate FAIL    fem-P1 l2: judged on 3 finest, fitted 1.90, expected 3.00" in lines  # measured 1.90
+    code, _, _ = cli("study", study, "--out", tmp_path / "out", "--no-report", "--no-progress")
+    assert code == 0  # without --strict the same study is a report, not a verdict
+    code, _, err = cli("patch", "--nodes", "random", "--spacing", "0.25", "--linear-only", "--strict")
+    assert code == 1 and "patch FAIL   patch_linear rkpm dni" in err  # DNI fails the patch test

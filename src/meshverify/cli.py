@@ -139,6 +139,12 @@ def _cmd_patch(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2))
     else:
         print(format_rows(rows))
+    if args.strict:
+        failed = [r for r in rows if not r["passed"]]
+        for r in failed:
+            print(f"patch FAIL   {r['problem']} {r['method']} {r['integration']} order {r['order'] or '-'} "
+                  f"{r['nodes']}: max error {r['max_error']:.2e}, L2 {r['l2_error']:.2e}", file=sys.stderr)
+        return 1 if failed else 0
     return 0
 
 
@@ -217,6 +223,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _judged(r) -> float:
+    """The rate a rates-table row was judged on (its stated range, the three finest, or all levels)."""
+    if r["range"].startswith("h <="):
+        return r["fitted_range"]
+    return r["fitted_finest3"] if r["range"] == "3 finest" else r["fitted"]
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     from .studies import load_study, run_study
 
@@ -229,6 +242,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
                         retry_failed=not args.no_retry_failed)
     print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
           f"wrote {args.out}/results.parquet")
+    rates: list = []
     if study.kind == "run":
         from .report.analysis import rates_table
 
@@ -238,14 +252,23 @@ def _cmd_study(args: argparse.Namespace) -> int:
                   f"{'judged on':>10s} {'rate':>6s} {'expected':>8s}  result")
             for _, r in rates.iterrows():
                 exp = "-" if not np.isfinite(r["expected"]) else f"{r['expected']:.1f}"
-                judged = r["fitted_range"] if r["range"].startswith("h <=") else (
-                    r["fitted_finest3"] if r["range"] == "3 finest" else r["fitted"])
+                judged = _judged(r)
                 print(f"{r['curve']:22s} {r['norm']:7s} {r['levels']:6d} {r['err_finest']:10.3e} {r['fitted']:6.2f} "
                       f"{r['fitted_finest3']:8.2f} {r['range']:>10s} {judged:6.2f} {exp:>8s}  {r['result']}"
                       + (f": {r['reason']}" if r["reason"] else ""))
+    code = 0
+    if args.strict:
+        failures = [f"failed run   {r['label']} {r['run_id']}: {r['error']}"
+                    for _, r in summary["table"].iterrows() if r["status"] != "ok"]
+        if study.kind == "run" and len(rates):
+            failures += [f"rate FAIL    {r['curve']} {r['norm']}: judged on {r['range']}, fitted {_judged(r):.2f}, "
+                         f"expected {r['expected']:.2f}" for _, r in rates.iterrows() if r["result"] == "FAIL"]
+        for line in failures:
+            print(line, file=sys.stderr)
+        code = 1 if failures else 0
     if not args.no_report:
-        return _render(args.out)
-    return 0
+        return _render(args.out) or code
+    return code
 
 
 def _render(out: str) -> int:
@@ -325,6 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--file", help="also run on the points of this mesh file")
     pt.add_argument("--linear-only", action="store_true", help="skip the quadratic patch test")
     pt.add_argument("--json", action="store_true", help="print the rows as JSON")
+    pt.add_argument("--strict", action="store_true", help="exit 1 when a patch row does not pass, one line each")
     pt.set_defaults(func=_cmd_patch)
     md = sub.add_parser("modes", help="zero-energy modes and stability ratio of a free body")
     md.add_argument("scene", help="scene file (TOML) of a free-floating problem, e.g. free_square")
@@ -355,6 +379,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--no-report", action="store_true", help="skip the report")
     st.add_argument("--no-retry-failed", action="store_true", help="keep failed runs instead of running them again")
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
+    st.add_argument("--strict", action="store_true",
+                    help="exit 1 when a rate FAILs (in its judged range) or a run failed, one line per failure")
     st.set_defaults(func=_cmd_study)
     rp = sub.add_parser("report", help="render report.md, index.html and figures from a study folder")
     rp.add_argument("dir", help="study output folder")
