@@ -146,7 +146,8 @@ problem = { name = "poisson_sine" }
 nodes = { kind = "grid", spacing = 0.25 }
 outputs = { norms = ["l2"], vtu = false }
 [sweep]
-methods = [{ name = "fem", element = "P1" }, { name = "rkpm", integration = "scni", basis = 2, support = 1.2, label = "broken" }]
+methods = [{ name = "fem", element = "P1" },
+           { name = "rkpm", integration = "scni", basis = 2, support = 1.2, label = "broken" }]
 product = { "nodes.spacing" = [0.25, 0.125] }
 [expected_rates]
 "fem-P1" = { l2 = 3.0 }
