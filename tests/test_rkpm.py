@@ -194,7 +194,7 @@ def test_too_small_support_fails_the_run_with_a_diagnosis(cli, write_scene, tmp_
     code, out, _ = cli("run", write_scene(scene), "--out", tmp_path / "o")
     assert code == 1
     assert "RK moment matrix is singular or badly conditioned at point" in out
-    assert "it works here with supports scaled by" in out
+    assert "it works at every point with supports scaled by" in out
     record = json.loads((tmp_path / "o" / "result.json").read_text())
     assert record["status"] == "failed" and "neighbours within the support" in record["error"]
     assert not (tmp_path / "o" / "fields.vtu").exists()

@@ -176,10 +176,6 @@ def test_support_105_quadratic_at_a_corner_is_diagnosed_with_a_suggested_support
     assert sup.suggested_support(test) is not None and sup.suggested_support(test) > 1.05
 
 
-@pytest.mark.xfail(strict=True, reason="rk.shape._raise_singular suggests the factor that works at the single worst "
-                   "point only: at 1.05 x 1.05 = 1.1025 another point of the plate is singular (measured: the "
-                   "chain 1.05 -> 1.1025 -> 1.158 -> 1.216 stays DIAGNOSED); fix it there by testing the "
-                   "factor on every bad point")
 def test_the_suggested_support_then_passes(tmp_path):
     runs = [r for r in sup.expand((1.05,), True) if r.label == "rkpm-scni-q"]
     outcomes = execute(runs, tmp_path)

@@ -29,7 +29,7 @@ from ..linalg import direct_solve, have_pardiso
 from ..methods import Method, register_method
 from ..schema import Option
 from ..solution import Solution
-from .shape import RKShape, rk_shape_functions
+from .shape import RKShape, SingularMomentError, rk_shape_functions
 
 __all__ = ["RKSolution", "solve", "assemble", "options", "label"]
 
@@ -209,8 +209,32 @@ def shape_function_of(opts: dict, nodes) -> Callable[[np.ndarray, bool], RKShape
 
 
 def build_rule(opts: dict, problem, nodes, shape_fn) -> IntegrationRule:
-    """The integration scheme's operators for these options (``meshverify.integration.SCHEMES``)."""
-    return get_scheme(opts["integration"]).build(problem.domain, nodes, shape_fn, opts)
+    """The integration scheme's operators for these options (``meshverify.integration.SCHEMES``).
+
+    A singular moment matrix is raised with the support factor that works for the *whole* rule:
+    a scheme evaluates shape functions on several point sets (cells, smoothing boundaries,
+    Nitsche boundary points), and a factor that fixes the first set can leave a later one
+    singular, so the factor is grown until every set builds (at most ``_SUPPORT_ROUNDS`` rebuilds)."""
+    scheme = get_scheme(opts["integration"])
+    try:
+        return scheme.build(problem.domain, nodes, shape_fn, opts)
+    except SingularMomentError as first:
+        total, err = 1.0, first
+        for _ in range(_SUPPORT_ROUNDS):
+            if err.factor is None:
+                raise SingularMomentError(first.diagnosis, None) from None
+            total *= err.factor
+            trial = {**opts, "support": opts["support"] * total}
+            try:
+                scheme.build(problem.domain, nodes, shape_function_of(trial, nodes), trial)
+            except SingularMomentError as again:
+                err = again
+                continue
+            raise SingularMomentError(first.diagnosis, round(total, 4)) from None
+        raise SingularMomentError(first.diagnosis, None) from None
+
+
+_SUPPORT_ROUNDS = 6
 
 
 def rule_stiffness(rule: IntegrationRule, problem) -> sp.csr_matrix:

@@ -204,16 +204,10 @@ def rk_shape_functions(
     nodes = np.ascontiguousarray(nodes, dtype=float)
     a = np.ascontiguousarray(np.broadcast_to(np.asarray(support, float), (len(nodes),)))
     s = float(scale if scale is not None else np.median(a))
-    exps = monomial_exponents(order)
     t0 = time.perf_counter()
     pairs = find_pairs(points, nodes, a)
     search_time = time.perf_counter() - t0
-    nnz = len(pairs.rows)
-    phi = np.empty(nnz)
-    dphi = np.empty((nnz, 2)) if derivatives else np.empty((0, 2))
-    cond = np.empty(len(points))
-    _rk_kernel(points, nodes, a, pairs.indptr, pairs.cols, pairs.dist, exps, s,
-               _WINDOW_IDS[window_name], derivatives, phi, dphi, cond)
+    phi, dphi, cond = _evaluate(points, nodes, a, pairs, order, window_name, derivatives, s)
     bad = ~(cond <= COND_LIMIT)
     if np.any(bad):
         cand = np.flatnonzero(bad)
@@ -222,22 +216,55 @@ def rk_shape_functions(
     return RKShape(pairs, phi, dphi if derivatives else None, search_time)
 
 
+def _evaluate(points, nodes, a, pairs, order, window_name, derivatives, s):
+    """Run the kernel: values phi (nnz,), gradients dphi (nnz, 2) and the moment matrix's 1-norm
+    condition number cond (m,) at every point."""
+    nnz = len(pairs.rows)
+    phi = np.empty(nnz)
+    dphi = np.empty((nnz, 2)) if derivatives else np.empty((0, 2))
+    cond = np.empty(len(points))
+    _rk_kernel(points, nodes, a, pairs.indptr, pairs.cols, pairs.dist, monomial_exponents(order), s,
+               _WINDOW_IDS[window_name], derivatives, phi, dphi, cond)
+    return phi, dphi, cond
+
+
+def smallest_working_support(points, nodes, a, order, window_name, s, step=1.05, tries=59):
+    """Smallest factor f = step**k (k = 1..tries) such that supports ``a * f`` give a regular,
+    well-conditioned moment matrix at *every* point of ``points`` (m, 2), or None.
+
+    Every point is tested, not only the worst one: scaling the support to fix one point can leave
+    another one singular (a plate corner and its neighbour need different factors)."""
+    for factor in step ** np.arange(1, tries + 1):
+        scaled = a * factor
+        _, _, cond = _evaluate(points, nodes, scaled, find_pairs(points, nodes, scaled), order,
+                               window_name, False, s)
+        if np.all(cond <= COND_LIMIT):
+            return float(factor)
+    return None
+
+
+class SingularMomentError(SolveError):
+    """A singular or badly conditioned moment matrix. ``diagnosis`` names the point, its
+    neighbour count and condition number; ``factor`` is the smallest support scaling that makes
+    every point of the set regular (None if none up to 1.05**59 does)."""
+
+    def __init__(self, diagnosis: str, factor: float | None):
+        self.diagnosis, self.factor = diagnosis, factor
+        up = np.ceil(factor * 100 - 1e-9) / 100 if factor else None  # shown rounded up: it still works
+        hint = (f"; it works at every point with supports scaled by {up:.2f} "
+                f"(e.g. method.support x {up:.2f})" if factor else "")
+        super().__init__(diagnosis + hint)
+
+    def __reduce__(self):  # picklable with its fields (raised in worker processes)
+        return (type(self), (self.diagnosis, self.factor))
+
+
 def _raise_singular(points, nodes, a, i, count, cond, order, window_name, s) -> None:
     """Diagnose a bad moment matrix at point i and find the smallest support factor that works."""
-    x = points[i:i + 1]
-    works = None
-    for factor in 1.05 ** np.arange(1, 60):
-        try:
-            rk_shape_functions(x, nodes, a * factor, order, window_name, derivatives=False, scale=s)
-        except SolveError:
-            continue
-        works = factor
-        break
-    hint = (f"; it works here with supports scaled by {works:.2f} (e.g. method.support x {works:.2f})"
-            if works else "")
+    x = points[i]
     need = len(monomial_exponents(order))
-    raise SolveError(
-        f"RK moment matrix is singular or badly conditioned at point ({x[0, 0]:.6g}, {x[0, 1]:.6g}): "
+    raise SingularMomentError(
+        f"RK moment matrix is singular or badly conditioned at point ({x[0]:.6g}, {x[1]:.6g}): "
         f"{count} neighbours within the support (order {order} needs at least {need} in general "
-        f"position), condition number {cond:.3g} > {COND_LIMIT:.0e}{hint}"
-    )
+        f"position), condition number {cond:.3g} > {COND_LIMIT:.0e}",
+        smallest_working_support(points, nodes, a, order, window_name, s))
