@@ -54,3 +54,42 @@ def test_result_files_are_strict_json(tmp_path):
     assert json.loads((tmp_path / "r.json").read_text(), parse_constant=refuse) == \
         {"a": None, "b": [1.0, None], "c": {"d": None, "e": 2}}
     assert strict({"x": math.pi}) == {"x": math.pi}
+
+
+# ---- explicit steps above the stable one (issue 15, item 2) -----------------------------------
+
+_BAR = {"problem": {"name": "bar_1d"}, "nodes": {"kind": "grid", "spacing": 0.01},
+        "outputs": {"vtu": False, "norms": []}}
+
+
+@pytest.fixture(scope="module")
+def stable_steps():
+    """dt_critical of SPH and bond-based PD on the 1D bar, read from a short run at cfl 0.5."""
+    from meshverify.loader import scene_from_dict
+    from meshverify.run import run_scene
+
+    out = {}
+    for name, method in (("sph", {"name": "sph"}), ("pd", {"name": "pd", "model": "bond"})):
+        r = run_scene(scene_from_dict({**_BAR, "method": method, "effects": {"dynamics": {"cfl": 0.5, "t_end": 0.05}}}))
+        assert r["status"] == "ok", r.get("error")
+        out[name] = (method, r["dynamics"]["dt_critical"])
+    return out
+
+
+@pytest.mark.parametrize("method", ["sph", "pd"])
+@pytest.mark.parametrize("ratio", [1.02, 1.1, 3.0, 5.7])
+def test_a_fixed_step_above_the_stable_one_is_refused_up_front(stable_steps, method, ratio):
+    """The issue's cases: SPH and PD on the 1D bar at 1.02x ... 5.7x the stable step ran to status ok
+    (energy up five orders of magnitude at 5.7x); now status failed before the first step, the
+    record strict JSON, with the ratio and the step that works."""
+    from meshverify.loader import scene_from_dict
+    from meshverify.run import run_scene
+
+    table, dtc = stable_steps[method]
+    r = run_scene(scene_from_dict({**_BAR, "method": table,
+                                   "effects": {"dynamics": {"dt": ratio * dtc, "t_end": 0.3}}}))
+    assert r["status"] == "failed"
+    assert r["error"].startswith("explicit run refused before the first step: ")
+    assert f"is {ratio:.3g} times the stable step {dtc:.4g}" in r["error"]
+    assert f"set effects.dynamics.dt <= {dtc:.4g}" in r["error"]
+    json.loads(json.dumps(strict(r)), parse_constant=lambda t: (_ for _ in ()).throw(ValueError(t)))

@@ -195,14 +195,14 @@ def test_energy_drift_over_ten_thousand_steps(model, nu):
     assert r["effects"] == ["dynamics"]
 
 
-def test_step_above_the_stable_one_is_stopped_by_the_monitor():
+def test_step_above_the_stable_one_is_refused_before_the_first_step():
     dtc = _stable_step("bond", NU_BOND, 0.04)
     r = run_scene(scene_from_dict(pd_scene({"name": "plate_tension"}, 0.04, norms=(),
                                            effects={"dynamics": {"dt": 1.5 * dtc, "t_end": 400 * dtc}})))
     assert r["status"] == "failed"
-    assert r["error"].startswith("explicit run stopped by the stability monitor at step ")
+    assert r["error"].startswith("explicit run refused before the first step: ")
     assert "is 1.5 times the stable step" in r["error"]
-    assert "set effects.dynamics.cfl below 1" in r["error"]
+    assert f"set effects.dynamics.dt <= {dtc:.4g}" in r["error"]
 
 
 def test_bar_wave_speed_within_two_percent():

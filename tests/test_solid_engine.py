@@ -142,7 +142,7 @@ def test_variable_step_lands_on_t_end_and_monitor_stops_a_large_fixed_step():
     v0[:, 1] = np.sin(np.pi * X[:, 1] / L0) + 1e-3 * np.cos(7 * X[:, 0] / R0)
     dt_c = model.critical_dt()
     with pytest.raises(SolveError, match="stable step"):
-        integrate(model, np.zeros_like(X), v0, 2.5 * dt_c, 400 * dt_c)
+        integrate(model, np.zeros_like(X), v0, 2.5 * dt_c, 400 * dt_c, refuse_unstable=False)
 
 
 class _FreeMasses:

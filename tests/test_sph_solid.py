@@ -111,8 +111,8 @@ def test_a_step_above_the_stable_one_is_stopped_with_a_diagnosis():
     dt_crit = ok["dynamics"]["dt_critical"]
     record = run_scene(scene_from_dict(_plate(5, periods=0.2, dt=1.5 * dt_crit)))
     assert record["status"] == "failed"
-    assert "stopped by the stability monitor" in record["error"]
-    assert "is 1.5 times the stable step" in record["error"] and "cfl below 1" in record["error"]
+    assert "refused before the first step" in record["error"]
+    assert "is 1.5 times the stable step" in record["error"] and "effects.dynamics.dt <=" in record["error"]
     # and just below the stable step the same run is fine
     assert run_scene(scene_from_dict(_plate(5, periods=0.2, dt=0.95 * dt_crit)))["status"] == "ok"
 

@@ -104,6 +104,19 @@ def time_step(dt_critical: float, cfl: float, dt: float | None) -> float:
     return float(dt) if dt else float(cfl) * dt_critical
 
 
+def refuse_unstable_step(dt: float, dt_crit: float) -> None:
+    """SolveError before the first step when a fixed step exceeds the stable one (ratio > 1 + 1e-9)."""
+    if not (np.isfinite(dt_crit) and dt_crit > 0):
+        raise SolveError(f"the stable time step is {dt_crit!r}: the model has no stiffness or no mass")
+    ratio = dt / dt_crit
+    if ratio > 1.0 + 1e-9:
+        raise SolveError(
+            f"explicit run refused before the first step: the time step dt = {dt:.4g} is {ratio:.3g} times "
+            f"the stable step {dt_crit:.4g} of this model (2 / omega_max at the initial state), where velocity "
+            f"Verlet is unstable: set effects.dynamics.dt <= {dt_crit:.4g}, or remove it to step at "
+            f"effects.dynamics.cfl (at most 1) x the stable step")
+
+
 def integrate(
     model: ExplicitModel,
     u: np.ndarray,
@@ -122,8 +135,15 @@ def integrate(
     progress: bool | None = None,
     stop: Callable[[np.ndarray, np.ndarray, float], str | None] | None = None,
     adapt: float | None = None,
+    refuse_unstable: bool = True,
 ) -> Trajectory:
     """Advance ``model`` from (u, v) at t = 0 to ``t_end`` with step ``dt``.
+
+    A fixed step above the model's stable step (dt > dt_crit = model.critical_dt() at the initial
+    state) is refused before the first step (SolveError naming both): velocity Verlet grows the
+    highest mode by a factor of order (omega dt)^2 per step there, and a short run can end before
+    the monitor sees it (a body starting at rest). ``refuse_unstable=False`` lets the monitor
+    alone handle it (its own tests).
 
     probes: name -> f(u, v, t) sampled with the energies at ``n_samples`` times (the tip
     displacement, the rms deviation, ...). frames: number of snapshots (u, v) kept at equal
@@ -158,6 +178,8 @@ def integrate(
     m = np.asarray(model.mass, float)[:, None]
     probes = dict(probes or {})
     dt_crit = float(model.critical_dt())
+    if refuse_unstable:
+        refuse_unstable_step(dt, dt_crit)
     n_steps = max(1, int(math.ceil(t_end / dt - 1e-9)))
     sample_every = max(1, n_steps // max(1, n_samples))
     fixed = [(c.mask, c.velocity) for c in constraints]
@@ -186,8 +208,7 @@ def integrate(
     sample(0.0)
     if frames:
         kept.append((0.0, u.copy(), v.copy()))
-    scale = max(rows[0][1] + rows[0][2], abs(rows[0][5]), 1e-300)
-    size_prev = rows[0][1] + abs(rows[0][2])
+    monitor = _Monitor(rows[0], blowup, growth)
     bar = _progress(n_steps, progress)
     stopped = ""
     step = 0
@@ -214,19 +235,8 @@ def integrate(
         v += 0.5 * dt * a
         constrain(v, t)
         if step % check_every == 0 or step == n_steps:
-            kin = 0.5 * float(np.sum(m * free * v * v))
-            energy = kin + f.strain_energy
-            balance = energy - w_ext - w_bc - w_c
-            scale = max(scale, energy, abs(w_ext), abs(w_bc), abs(w_c))
-            size = kin + abs(f.strain_energy)
-            # a numerical blow-up: the balance is broken and the energy jumps by orders of magnitude
-            # within one check (at 1.01 dt_crit Verlet's worst mode grows 277x in 10 steps), which
-            # the slow growth of a physical instability or of a bookkeeping error never does
-            runaway = balance - rows[0][5] > blowup * scale and size > growth * size_prev > 0.0
-            if not (np.isfinite(balance) and np.isfinite(u).all()) or runaway:
-                bar.close()
-                raise SolveError(_diagnosis(step, t, rows[0][5], balance, scale, dt, dt_crit))
-            size_prev = size
+            monitor.check(0.5 * float(np.sum(m * free * v * v)), f.strain_energy, (w_ext, w_bc, w_c), u,
+                          step, t, dt, dt_crit, bar)
             if stop is not None:
                 stopped = stop(u, v, t) or ""
         if step % sample_every == 0 or step == n_steps or stopped:
@@ -300,8 +310,7 @@ def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_m
     sample(0.0)
     if frames:
         kept.append((0.0, u.copy(), v.copy()))
-    scale = max(rows[0][1] + rows[0][2], abs(rows[0][5]), 1e-300)
-    size_prev = rows[0][1] + abs(rows[0][2])
+    monitor = _Monitor(rows[0], blowup, growth)
     bar = _progress(0, progress)
     stopped = ""
     step = 0
@@ -339,16 +348,8 @@ def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_m
         crit_min = min(crit_min, dt_crit)
         last = t >= t_end * (1.0 - 1e-12)
         if step % check_every == 0 or last:
-            kin = 0.5 * float(np.sum(m * free * v * v))
-            energy = kin + f.strain_energy
-            balance = energy - w_ext - w_bc - w_c
-            scale = max(scale, energy, abs(w_ext), abs(w_bc), abs(w_c))
-            size = kin + abs(f.strain_energy)
-            runaway = balance - rows[0][5] > blowup * scale and size > growth * size_prev > 0.0
-            if not (np.isfinite(balance) and np.isfinite(u).all()) or runaway:
-                bar.close()
-                raise SolveError(_diagnosis(step, t, rows[0][5], balance, scale, dt, dt_crit))
-            size_prev = size
+            monitor.check(0.5 * float(np.sum(m * free * v * v)), f.strain_energy, (w_ext, w_bc, w_c), u,
+                          step, t, dt, dt_crit, bar)
             if stop is not None:
                 stopped = stop(u, v, t) or ""
         if t >= next_sample * (1.0 - 1e-12) or last or stopped:
@@ -370,6 +371,40 @@ def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_m
     history["dt"][0] = history["dt"][1] if len(cols) > 1 else 0.0
     return Trajectory(u=u, v=v, t=t, dt=dt_min if step else 0.0, dt_critical=crit_min, steps=step,
                       history=history, frames=kept, stopped=stopped)
+
+
+class _Monitor:
+    """The stability monitor shared by the fixed- and variable-step loops.
+
+    A numerical blow-up is a broken balance, H - H_0 > blowup * scale (scale: the largest energy
+    or work seen), together with an energy K + |U| that jumps by more than ``growth`` within one
+    check (at 1.01 dt_crit Verlet's worst mode grows 277x in 10 steps), which the slow growth of a
+    physical instability or of a bookkeeping error never does. For a body that starts at rest
+    (no energy at the previous check) run at a step above the stable one, the jump is measured
+    against the work done on it so far (external, boundary and constraint work): energy from
+    nowhere."""
+
+    def __init__(self, row0: list[float], blowup: float, growth: float):
+        self.h0, self.blowup, self.growth = row0[5], blowup, growth
+        self.scale = max(row0[1] + row0[2], abs(row0[5]), 1e-300)
+        self.size_prev = row0[1] + abs(row0[2])
+
+    def check(self, kin: float, strain: float, works: tuple[float, ...], u: np.ndarray, step: int, t: float,
+              dt: float, dt_crit: float, bar) -> None:
+        energy = kin + strain
+        balance = energy - sum(works)
+        self.scale = max(self.scale, energy, *(abs(w) for w in works))
+        size = kin + abs(strain)
+        if self.size_prev > 0.0:
+            jump = size > self.growth * self.size_prev
+        else:  # from rest: only an unstable step makes energy from nowhere (a seed of a physical
+            # instability grows from round-off at a stable one, and must not be stopped here)
+            jump = dt > dt_crit and size > self.growth * sum(abs(w) for w in works)
+        runaway = balance - self.h0 > self.blowup * self.scale and jump
+        if not (np.isfinite(balance) and np.isfinite(u).all()) or runaway:
+            bar.close()
+            raise SolveError(_diagnosis(step, t, self.h0, balance, self.scale, dt, dt_crit))
+        self.size_prev = size
 
 
 def _powers(f: Forces, v: np.ndarray, fixed) -> tuple[float, float]:

@@ -9,7 +9,9 @@ Two ways to ask for a step, two cases:
   (0, 1], so cfl > 1 is refused at load (DIAGNOSED at load).
 - ``explicit_dt``: ``effects.dynamics.dt`` = ratio x the step at cfl = 1 of the same model
   (read from the run at cfl 0.5 of the same scene, its "baseline"), ratio = 0.5 ... 5: the loader
-  cannot know the stable step, so the run-time stability monitor must stop the run (DIAGNOSED).
+  cannot know the stable step, so the shared integrator refuses a fixed step above the model's
+  stable step before the first step (DIAGNOSED), and its stability monitor stops whatever grows
+  later (a stable step that shrinks as the body deforms).
 
 Runs: SPH total-Lagrangian and bond-based PD on the 1D bar (end pulse, wave speed), LPS on the
 oscillating plate (period), FEM P1 dynamics on the oscillating plate. Criterion of a run that
@@ -108,7 +110,7 @@ register_case(Case(
 
 register_case(Case(
     name="explicit_dt", title="Explicit runs: effects.dynamics.dt = ratio x the stable step",
-    hard="a fixed step above dt_crit: only the run-time stability monitor can stop the run",
+    hard="a fixed step above dt_crit: only the model, not the loader, knows the stable step",
     knob="dt ratio", levels=LEVELS, quick_levels=QUICK,
     criterion=_CRIT + "; dt = ratio x (dt of the cfl 0.5 run / 0.5)",
     expand=expand_dt, judge=judge, follow_up=follow_dt, measure="dt ratio",
