@@ -12,6 +12,7 @@ Runs in about 40 s (five 5 x 50 runs of about 9000 steps each)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from meshverify.rk.explicit import bar_impact_rk
 
@@ -135,3 +136,44 @@ def test_scene_effects_switch_off():
     dyn = rec["dynamics"]
     assert dyn["eps_p_max"] == 0.0
     np.testing.assert_allclose(rec["history"]["kinetic"], dyn["energies"]["initial_kinetic"], rtol=1e-9)
+
+
+PLANE = {"name": "tb", "problem": {"name": "taylor_bar", "axisymmetric": False},
+         "nodes": {"kind": "grid", "spacing": 0.64e-3},
+         "effects": {"dynamics": {"cfl": 0.9}, "plasticity": PLASTIC,
+                     "contact": {"point": [0.0, 0.0], "normal": [0.0, 1.0]}},
+         "outputs": {"norms": [], "vtu": False}}
+
+
+@pytest.fixture(scope="module")
+def plane_strain():
+    """The plane-strain half plate (5 x 50) with FEM Q4, SPH-TL and RKPM SCNI."""
+    from meshverify.loader import scene_from_dict
+    from meshverify.run import run_scene
+
+    out = {}
+    for label, method in (("fem", {"name": "fem", "element": "Q1"}), ("sph", {"name": "sph"}),
+                          ("scni", {"name": "rkpm", "integration": "scni"})):
+        rec = run_scene(scene_from_dict({**PLANE, "method": method}))
+        assert rec["status"] == "ok", rec.get("error")
+        out[label] = {k: v["value"] for k, v in rec["quantities"].items()}
+    return out
+
+
+def test_plane_strain_scni_holds_the_symmetry_line(plane_strain):
+    """Every method solves the same half plate x in [0, R0] of a plate 2 R0 wide (u_x = 0 on x = 0:
+    FEM u_x, SPH mirror particles, RKPM d_x). Without RKPM's line the half plate was a free plate of
+    width R0 spreading to both sides: measured mushroom radius 9.46 mm against FEM's 13.01 at 5 x 50
+    (eps_p_block 1.24 against 3.02); with it 13.14 mm."""
+    fem, scni = plane_strain["fem"], plane_strain["scni"]
+    assert abs(scni["mushroom_radius"] / fem["mushroom_radius"] - 1) < 0.03
+    assert abs(scni["final_length"] / fem["final_length"] - 1) < 0.01
+    assert abs(scni["eps_p_block"] / fem["eps_p_block"] - 1) < 0.15
+
+
+def test_plane_strain_sph_length_within_2_percent_of_fem(plane_strain):
+    """Issue 14: SPH-TL with plasticity and the wall, L_f within 2 % of the FEM reference. Measured:
+    +1.6 % at 5 x 50 (here), +0.08 % at 10 x 100 (reports/taylor_bar_plane_strain has every level)."""
+    fem, sph = plane_strain["fem"], plane_strain["sph"]
+    assert abs(sph["final_length"] / fem["final_length"] - 1) < 0.02
+    assert abs(sph["mushroom_radius"] / fem["mushroom_radius"] - 1) < 0.05

@@ -132,6 +132,10 @@ class Problem(ABC):
     periodic_box: ClassVar[tuple[float, float] | None] = None
     #: z extent (z0, z1) of a 3D body extruded from the 2D domain (meshverify.particles)
     z_extent: tuple[float, float] | None = None
+    #: x of a symmetry line x = const of a plane problem (u_x = 0 there; the domain is the half on
+    #: x >= symmetry_x), or None: every explicit method holds it (RKPM d_x = 0, SPH mirror
+    #: particles, FEM u_x = 0), so they all solve the same half
+    symmetry_x: float | None = None
 
     def __init__(self, params: dict[str, Any], material: Material | None):
         self.params = dict(params)

@@ -166,6 +166,11 @@ class TaylorBar(Problem):
     def boundary_conditions(self) -> list[BoundaryCondition]:
         return []  # the axis condition u_r = 0 is each method's (module docstring); the wall is an effect
 
+    @property
+    def symmetry_x(self) -> float | None:
+        """x = 0 is the symmetry line of the plane-strain half plate (None in axisymmetry: the axis)."""
+        return None if self.params["axisymmetric"] else 0.0
+
     def initial_velocity(self, x: np.ndarray) -> np.ndarray:
         v = np.zeros((len(x), 2))
         v[:, 1] = -float(self.params["v0"])

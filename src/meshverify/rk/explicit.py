@@ -568,7 +568,9 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
 
 def _constraints(problem, nodes: NodeSet, axisymmetric: bool):
     """Velocity conditions of the explicit run on the nodal coefficients (n, 2) masks; in
-    axisymmetry also d_r = 0 on the axis (symmetry). A non-zero traction is refused."""
+    axisymmetry also d_r = 0 on the axis, and d_x = 0 on a plane problem's symmetry line
+    ``problem.symmetry_x`` (without it the plane-strain half plate of the Taylor bar is a free
+    plate of width R0: measured, it spread to x = -6.26 mm at 5 x 50). A non-zero traction is refused."""
     from ..dynamics import Constraint
     from ..errors import SceneError
 
@@ -583,9 +585,10 @@ def _constraints(problem, nodes: NodeSet, axisymmetric: bool):
         elif bc.kind == "neumann" and problem.has_traction(explicit=True):
             raise SceneError("problem.name", problem.name, "problems with velocity and free boundaries",
                              "has a traction boundary, which explicit RKPM does not apply yet")
-    if axisymmetric:
+    line = 0.0 if axisymmetric else problem.symmetry_x
+    if line is not None:
         mask = np.zeros(X.shape, bool)
-        mask[:, 0] = X[:, 0] <= 1e-9 * nodes.spacing
+        mask[:, 0] = np.abs(X[:, 0] - line) <= 1e-9 * nodes.spacing
         out.append(Constraint(mask))
     return tuple(out)
 

@@ -68,19 +68,13 @@ def _probe_functions(problem, X: np.ndarray, body: np.ndarray):
 
 
 def _symmetry_plane(problem) -> float | None:
-    """x of the problem's symmetry plane, or None: ``problem.symmetry_x`` if it says, else x = 0 for a
-    problem with an ``axisymmetric`` option run in plane strain (its axis becomes a symmetry plane,
-    e.g. the plane-strain half plate of the Taylor bar). SPH is plane strain: an axisymmetric run is
-    an error."""
-    sym = getattr(problem, "symmetry_x", None)
+    """x of the problem's symmetry line (``Problem.symmetry_x``), or None. SPH is plane strain: an
+    axisymmetric run is an error."""
     params = getattr(problem, "params", {}) or {}
-    if "axisymmetric" in params:
-        if params["axisymmetric"]:
-            raise SceneError("problem.axisymmetric", True, "false (the plane-strain variant)",
-                             "is not available with method 'sph', which is plane strain")
-        if sym is None:
-            sym = 0.0
-    return None if sym is None else float(sym)
+    if params.get("axisymmetric"):
+        raise SceneError("problem.axisymmetric", True, "false (the plane-strain variant)",
+                         "is not available with method 'sph', which is plane strain")
+    return problem.symmetry_x
 
 
 def _solid_effects(ctx: RunContext, effects: dict, ul: bool):
