@@ -93,3 +93,29 @@ def test_a_fixed_step_above_the_stable_one_is_refused_up_front(stable_steps, met
     assert f"is {ratio:.3g} times the stable step {dtc:.4g}" in r["error"]
     assert f"set effects.dynamics.dt <= {dtc:.4g}" in r["error"]
     json.loads(json.dumps(strict(r)), parse_constant=lambda t: (_ for _ in ()).throw(ValueError(t)))
+
+
+# ---- expressions: sizes bounded before sympy, singular values found on nodes and boundary -----
+
+@pytest.mark.parametrize(("u", "fragment"), [
+    ("9**9**9", "has a power of about 10^3.7e+08 (numbers up to 10^300)"),
+    ("2^2^2^2^2", "has a power of about 10^1.97e+04"),
+    ("10**400*x", "has a power of about 10^400"),
+    ("1" * 40 + "*x", "has a number of 40 digits (at most 30)"),
+    ("x+" * 1500 + "x", "characters long (at most 2000)"),
+    ("1/(x-0.5)", "has a non-finite value on the domain, e.g. at (0.5, "),
+    ("log(x)", "has a non-finite value on the domain, e.g. at (0, "),
+])
+def test_bad_expressions_are_input_errors(u, fragment):
+    """9**9**9 never returned before (sympy computed a 370-million-digit integer)."""
+    from meshverify.loader import scene_from_dict
+
+    with pytest.raises(SceneError) as e:
+        scene_from_dict({"problem": {"name": "manufactured", "u": u}, "method": {"name": "fem"},
+                         "nodes": {"kind": "grid", "spacing": 0.1}})
+    assert fragment in str(e.value) and len(str(e.value)) < 600
+
+
+def test_a_long_value_is_named_not_echoed():
+    msg = str(SceneError("problem.u", "x" * 200_000, "an expression", "is too long"))
+    assert msg.startswith("problem.u = 'xxx") and "... (200002 characters) is too long" in msg and len(msg) < 300

@@ -34,6 +34,8 @@ class SceneError(MeshverifyError):
         self.allowed = allowed
         what = problem or "is not allowed"
         shown = "(missing)" if value is _MISSING else repr(value)
+        if len(shown) > _SHOWN:  # a 200 KB expression is named, not echoed
+            shown = f"{shown[:_SHOWN - 40]}... ({len(shown)} characters)"
         super().__init__(f"{key} = {shown} {what}; allowed: {_fmt_allowed(allowed)}")
         self._args = (key, value, allowed, problem)
 
@@ -41,6 +43,9 @@ class SceneError(MeshverifyError):
         # picklable, so an input error raised in a worker process reaches the parent as itself
         # (a pool whose result thread cannot unpickle an exception hangs)
         return (type(self), self._args)
+
+
+_SHOWN = 160
 
 
 class _Missing:

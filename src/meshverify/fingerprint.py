@@ -2,7 +2,8 @@
 
 ``code_fingerprint()`` hashes the source of every module of the installed ``meshverify`` and
 ``fem_reference`` packages that can change a run's numbers (sha256 over sorted (relative path,
-bytes) pairs; 16 hex digits; the report renderer, the command line and the suite drivers, which
+bytes) pairs; 16 hex digits; the report renderer, the command line, the Python API front end
+(``api.py`` and the package ``__init__.py`` that re-exports it) and the suite drivers, which
 read or launch runs but compute none of their numbers, are left out: ``_NOT_RUN``) and
 records the versions of the numerical dependencies and, where the source is a git work tree, the
 commit and whether it has uncommitted changes (informational: the hash is what counts, so an
@@ -29,7 +30,7 @@ _PACKAGES = ("meshverify", "fem_reference")
 
 
 #: paths (relative to the meshverify package) that never compute a run's numbers
-_NOT_RUN = ("report/", "stability/", "cli.py", "__main__.py", "bench.py")
+_NOT_RUN = ("report/", "stability/", "cli.py", "__main__.py", "bench.py", "api.py", "__init__.py")
 
 
 def _source_hash() -> str:

@@ -135,7 +135,12 @@ def _finite(solution: Solution) -> None:
 
 def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
     """Run one validated scene: solve, measure, write. Returns the result record, written to ``out``
-    if given.
+    if given (``run_scene_with_solution`` also returns the Solution)."""
+    return run_scene_with_solution(scene, out)[0]
+
+
+def run_scene_with_solution(scene: Scene, out: str | Path | None = None) -> tuple[dict[str, Any], Solution | None]:
+    """``run_scene``, returning (record, solution); the solution is None when the run failed.
 
     Input errors (SceneError) propagate before anything is written. A run that fails while
     solving or measuring (SolveError, or any unexpected exception) returns and writes a record with
@@ -182,7 +187,7 @@ def run_scene(scene: Scene, out: str | Path | None = None) -> dict[str, Any]:
                              "numpy": np.__version__}
     if out is not None:
         write_outputs(Path(out), record, ctx, solution, visual)
-    return record
+    return record, (solution if record["status"] == "ok" else None)
 
 
 class _Clocks:

@@ -103,6 +103,12 @@ def parse_expression(key: str, value: Any) -> sympy.Expr:
         raise bad(f"uses unknown name(s) {', '.join(dict.fromkeys(unknown))}")
     if odd:
         raise bad(f"uses {odd[0]}")
+    if len(value) > MAX_EXPRESSION_LENGTH:
+        raise bad(f"is {len(value)} characters long (at most {MAX_EXPRESSION_LENGTH})")
+    long_numbers = [t.string for t in tokens if t.type == tokenize.NUMBER and len(t.string) > MAX_DIGITS]
+    if long_numbers:
+        raise bad(f"has a number of {len(long_numbers[0])} digits (at most {MAX_DIGITS})")
+    _check_number_sizes(value.strip(), bad)
     try:
         expr = parse_expr(
             value.strip(), local_dict=dict(_NAMES),
@@ -119,6 +125,39 @@ def parse_expression(key: str, value: Any) -> sympy.Expr:
     if not expr.free_symbols <= {X, Y}:  # cannot happen after the token check; kept as a guard
         raise bad(f"uses unknown symbol(s) {sorted(map(str, expr.free_symbols - {X, Y}))}")
     return expr
+
+
+#: bounds checked before sympy evaluates anything (an exponent tower such as 9**9**9 is an integer
+#: of 370 million digits that sympy would compute)
+MAX_EXPRESSION_LENGTH, MAX_DIGITS, MAX_MAGNITUDE = 2000, 30, 300.0
+
+
+def _check_number_sizes(text: str, bad) -> None:
+    """Refuse a power of numbers whose value has more than MAX_MAGNITUDE decimal digits, checked
+    bottom-up on the unevaluated tree, so no large power is ever evaluated."""
+    try:
+        tree = parse_expr(text, local_dict=dict(_NAMES), evaluate=False,
+                          global_dict={"__builtins__": {}, "Integer": sympy.Integer, "Float": sympy.Float,
+                                       "Rational": sympy.Rational, "Symbol": sympy.Symbol,
+                                       "Add": sympy.Add, "Mul": sympy.Mul, "Pow": sympy.Pow},
+                          transformations=standard_transformations + (convert_xor,))
+    except Exception:  # noqa: BLE001 - the full parse below reports it
+        return
+    if not isinstance(tree, sympy.Basic):
+        return
+
+    def visit(node: sympy.Basic) -> None:
+        for arg in node.args:
+            visit(arg)
+        if isinstance(node, sympy.Pow) and node.base.is_number and node.exp.is_number:
+            try:
+                b, e = abs(complex(node.base)), abs(complex(node.exp))
+            except (TypeError, ValueError, OverflowError):
+                raise bad("has a power too large to evaluate") from None
+            if b not in (0.0, 1.0) and e * abs(np.log10(b)) > MAX_MAGNITUDE:
+                raise bad(f"has a power of about 10^{e * np.log10(b):.3g} (numbers up to 10^{MAX_MAGNITUDE:g})")
+
+    visit(tree)
 
 
 def _compile(expr: sympy.Expr) -> Callable[[np.ndarray], np.ndarray]:
@@ -263,17 +302,25 @@ class Manufactured(Problem):
         self._load = [_compile(b) for b in loads]
 
     def _check_finite(self, keys, values) -> None:
-        pts, _ = self.domain.quadrature(self.domain.min_extent / 2)
+        """The value finite at interior quadrature points, on grids of nodes and along the boundary
+        (where nodes and Dirichlet data sit: log(x) on x = 0, 1/(x - 0.5) on a grid line); gradient
+        and load at the interior quadrature points (a corner singularity such as r^(2/3), whose
+        gradient is infinite at the corner only, stays allowed). A singular expression is an input
+        error, not a failed solve."""
+        d = self.domain
+        e = d.min_extent
+        inner = d.quadrature(e / 2)[0]
+        everywhere = np.vstack([inner, *(d.structured_points(e / n) for n in (8, 10, 16)), d.boundary_points(e / 16)])
         with np.errstate(all="ignore"):
             for i, (k, v) in enumerate(zip(keys, values, strict=True)):
-                for what, f in (("value", self._u[i]), ("gradient", self._grad[i][0]),
-                                ("gradient", self._grad[i][1]), ("load", self._load[i])):
+                for what, f, pts in (("value", self._u[i], everywhere), ("gradient", self._grad[i][0], inner),
+                                     ("gradient", self._grad[i][1], inner), ("load", self._load[i], inner)):
                     vals = f(pts)
                     bad = ~np.isfinite(vals)
                     if bad.any():
                         p = pts[np.argmax(bad)]
                         raise SceneError(f"problem.{k}", v, f"{_ALLOWED}, smooth on the domain",
-                                         f"has a non-finite {what} inside the domain, "
+                                         f"has a non-finite {what} on the domain, "
                                          f"e.g. at ({p[0]:.4g}, {p[1]:.4g})")
 
     # ---- fields ----------------------------------------------------------------------------
