@@ -119,3 +119,21 @@ def test_bad_expressions_are_input_errors(u, fragment):
 def test_a_long_value_is_named_not_echoed():
     msg = str(SceneError("problem.u", "x" * 200_000, "an expression", "is too long"))
     assert msg.startswith("problem.u = 'xxx") and "... (200002 characters) is too long" in msg and len(msg) < 300
+
+
+@pytest.mark.parametrize(("effects", "expected"), [({"gravity": False}, {}), ({"dynamics": False}, {})])
+def test_an_effect_set_to_false_is_off(effects, expected):
+    """`gravity = false` switched gravity on before (issue 15, item 1): false now means not declared."""
+    from meshverify.loader import scene_from_dict
+
+    scene = scene_from_dict({"problem": {"name": "cooks_membrane"}, "method": {"name": "fem"},
+                             "nodes": {"kind": "grid", "spacing": 10.0}, "effects": effects})
+    assert dict(scene.effects) == expected
+
+
+def test_a_non_finite_list_entry_is_an_input_error():
+    from meshverify.loader import scene_from_dict
+
+    with pytest.raises(SceneError, match=r"effects.gravity.g = \[nan, 0.0\] has a non-finite entry"):
+        scene_from_dict({"problem": {"name": "cooks_membrane"}, "method": {"name": "fem"},
+                         "nodes": {"kind": "grid", "spacing": 10.0}, "effects": {"gravity": {"g": [float("nan"), 0.0]}}})

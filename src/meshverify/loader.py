@@ -205,7 +205,8 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
 
     method_table = _table(data, "method", True)
     method = get_method(_name(method_table, "method"))
-    effects_table = _table(data, "effects", False)
+    # `name = false` switches an effect off: it is not declared (so nothing of it runs)
+    effects_table = {k: v for k, v in _table(data, "effects", False).items() if v is not False}
     check_capabilities(method, problem, explicit="dynamics" in effects_table)
     options = validate_table(method_table, method.schema(), "method.")
 

@@ -92,6 +92,8 @@ class Option:
             )
             if not ok:
                 raise SceneError(key, value, "a list of numbers", "is not a list of numbers")
+            if not all(math.isfinite(v) for v in value):
+                raise SceneError(key, value, "a list of finite numbers", "has a non-finite entry")
             return self._checked(key, [float(v) for v in value])
         elif kind == "table":
             if not isinstance(value, Mapping):

@@ -84,7 +84,7 @@ def validate_effects(table: dict[str, Any] | None, method: Method,
         if params is True:  # `gravity = true` means: with default parameters
             params = {}
         if not isinstance(params, dict):
-            raise SceneError(key, params, "a table of its parameters, or true", "is not a table")
+            raise SceneError(key, params, "a table of its parameters, true (defaults) or false (off)", "is not a table")
         values = validate_table(params, effect.params, key + ".")
         if effect.one_of:
             given = [k for k in effect.one_of if values.get(k) is not None]
