@@ -136,4 +136,5 @@ def test_a_non_finite_list_entry_is_an_input_error():
 
     with pytest.raises(SceneError, match=r"effects.gravity.g = \[nan, 0.0\] has a non-finite entry"):
         scene_from_dict({"problem": {"name": "cooks_membrane"}, "method": {"name": "fem"},
-                         "nodes": {"kind": "grid", "spacing": 10.0}, "effects": {"gravity": {"g": [float("nan"), 0.0]}}})
+                         "nodes": {"kind": "grid", "spacing": 10.0},
+                         "effects": {"gravity": {"g": [float("nan"), 0.0]}}})

@@ -28,7 +28,14 @@ __all__ = [
     "QuarterPlateWithHole",
     "PolygonDomain",
     "gauss_legendre_01",
+    "as_xy",
 ]
+
+
+def as_xy(x: np.ndarray) -> np.ndarray:
+    """Points (n, 1) on the x axis -> (n, 2) with y = 0; (n, 2) and (n, 3) unchanged (the exact
+    fields of the problems take 2D points, 3D problems (n, 3))."""
+    return x if x.shape[1] >= 2 else np.column_stack([x[:, 0], np.zeros(len(x))])
 
 
 def gauss_legendre_01(order: int) -> tuple[np.ndarray, np.ndarray]:

@@ -22,6 +22,7 @@ from .atomic import atomic_path, write_json_atomic
 from .context import RunContext
 from .errors import MeshverifyError, SceneError, SolveError
 from .fingerprint import code_fingerprint
+from .geometry import as_xy as _xy
 from .material import von_mises
 from .methods import Method, get_method
 from .nodes import make_nodes
@@ -62,11 +63,6 @@ def _particle_data(scene: Scene, problem, solution: ParticleSolution) -> dict[st
         if "error" in fields:
             data["u_error"] = _pad3(exact - solution.values)
     return data
-
-
-def _xy(x: np.ndarray) -> np.ndarray:
-    """Points (n, 1) on the x axis -> (n, 2) for the problem's exact fields."""
-    return x if x.shape[1] >= 2 else np.column_stack([x[:, 0], np.zeros(len(x))])
 
 
 def _field_data(scene: Scene, problem, solution: Solution, points: np.ndarray) -> dict[str, np.ndarray]:

@@ -45,6 +45,7 @@ import scipy.sparse.linalg as spla
 from ..dynamics import Constraint, Forces
 from ..errors import SolveError
 from ..geometry import Segment
+from ..geometry import as_xy as _xy
 from ..particles import ParticleSet, make_particles
 from .bonds import BondFamily, build_bonds
 from .models import Lattice, PDMaterial, PDModel, available_models, get_model
@@ -109,11 +110,6 @@ class PDSystem:
 def _traction_is_zero(bc, domain) -> bool:
     pts, normals, _ = domain.boundary_quadrature(bc.part, domain.min_extent / 8, order=2)
     return bool(np.all(np.asarray(bc.value(pts, normals)) == 0.0))
-
-
-def _xy(x: np.ndarray) -> np.ndarray:
-    """(n, 1) -> (n, 2) on the x axis; (n, 2) and (n, 3) unchanged (3D problems take (n, 3) points)."""
-    return x if x.shape[1] >= 2 else np.column_stack([x[:, 0], np.zeros(len(x))])
 
 
 def _project(curve, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

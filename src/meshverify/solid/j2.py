@@ -42,6 +42,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..material import von_mises  # noqa: F401 - the one von Mises, re-exported for the explicit engines
+
 __all__ = ["J2_BLOCK", "elastic_energy", "elastic_energy_density", "j2_point", "j2_update", "von_mises"]
 
 J2_BLOCK = 64  # points per parallel work item
@@ -224,14 +226,3 @@ def elastic_energy_density(sigma: np.ndarray, F: np.ndarray, E: float, nu: float
     tr = np.trace(sigma, axis1=1, axis2=2)
     ss = np.einsum("qij,qij->q", sigma, sigma)
     return J * ((1.0 + nu) * ss - nu * tr**2) / (2.0 * E)
-
-
-def von_mises(sigma: np.ndarray) -> np.ndarray:
-    """Von Mises equivalent stress q = sqrt(3/2 s : s), s = sigma - tr(sigma) I / 3.
-
-    sigma: (q, 3, 3); returns (q,).
-    """
-    sigma = np.asarray(sigma, dtype=float)
-    tr = np.trace(sigma, axis1=1, axis2=2)
-    s = sigma - (tr / 3.0)[:, None, None] * np.eye(3)[None]
-    return np.sqrt(1.5 * np.einsum("qij,qij->q", s, s))
