@@ -80,5 +80,5 @@ def test_too_small_support_is_diagnosed():
     ns = make_nodes(QuadDomain.box(0, 1, 0, 1), "grid", 0.1)
     with pytest.raises(SolveError, match=r"RK moment matrix is singular .* at point \(.*\): \d+ neighbours within "
                                          r"the support \(order 2 needs at least 6 .*\), condition number .* it works"
-                                         r" here with supports scaled by"):
+                                         r" at every point with supports scaled by"):
         rk_shape_functions(np.array([[0.0, 0.0], [0.5, 0.5]]), ns.points, 0.15, 2)
