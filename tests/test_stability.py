@@ -195,3 +195,23 @@ def test_scale_invariance_to_1e8_for_fem_and_rkpm(tmp_path, label):
     for level in ("E,P x 1e-6", "E,P x 1e6"):
         row = rows[(label, level, "")]
         assert row["verdict"] == "PASS" and row["value"] <= 1e-8, row["message"]
+
+
+# ---- the Taylor bar on perturbed nodes (issue 14: where DNI is not smooth) ---------------------
+
+def test_dni_taylor_bar_degrades_on_perturbed_nodes_where_scni_and_mscni_hold(tmp_path):
+    """Measured (5 x 50, jitter 0.3, seed 1): DNI L_f -2.00 % and R_f -3.76 % against its own grid run,
+    spurious-mode indicator 0.0408 against 0.0188 on the grid; SCNI -0.08 % / +0.04 %, indicator 0.023;
+    MSCNI -0.04 % / -0.73 %, indicator 0.0183. The factors asserted: DNI's indicator above 1.5x SCNI's
+    (measured 1.77) and 2x MSCNI's (2.23)."""
+    runs = [r for r in get_case("taylor_irregular_nodes").expand((0.3,), True)
+            if r.label in ("rkpm-dni", "rkpm-scni", "rkpm-mscni")]
+    rows = _run("taylor_irregular_nodes", runs, tmp_path)
+    dni, scni, mscni = (rows[(lab, "0.3", "")] for lab in ("rkpm-dni", "rkpm-scni", "rkpm-mscni"))
+    assert dni["verdict"] == "DEGRADED" and dni["value"] > 1.0, dni["message"]
+    assert scni["verdict"] == "PASS" and mscni["verdict"] == "PASS", (scni["message"], mscni["message"])
+
+    def indicator(row):
+        return float(row["message"].split("spurious-mode indicator ")[1].split(" ")[0])
+
+    assert indicator(dni) > 1.5 * indicator(scni) and indicator(dni) > 2.0 * indicator(mscni)
