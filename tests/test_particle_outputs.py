@@ -44,3 +44,19 @@ def test_sph_bench_command_reports_particle_steps(cli, tmp_path):
     # k = 5 particles through the thickness: 10 k^2 body particles and 3 k clamped ones
     assert row["k"] == 5 and row["n_particles"] == 265 and row["steps"] == 50 and row["status"] == "ok"
     assert row["particle_steps_per_s"] > 0 and "particle-steps" not in out.splitlines()[0]
+
+
+def test_explicit_bench_reports_node_steps_for_every_method(cli, tmp_path):
+    """`meshverify bench --suite explicit` (issue 14): node-steps per second of explicit RKPM, the FEM
+    reference and SPH-TL on the Taylor bar in one run; each row's rate is its own nodes x steps over
+    its own stepping seconds, and SCNI's ratio to itself is 1."""
+    code, out, err = cli("bench", "--suite", "explicit", "--sizes", "400", "--integrations", "scni",
+                         "--t-end", "0.5e-6", "--out", tmp_path)
+    assert code == 0, err
+    rows = {r["label"]: r for r in json.loads((tmp_path / "bench_explicit.json").read_text())}
+    assert set(rows) == {"rkpm-scni", "fem-Q1", "sph-tl (plane)"}
+    for r in rows.values():
+        assert r["status"] == "ok" and r["steps"] > 0
+        assert r["node_steps_per_s"] == pytest.approx(r["n_nodes"] * r["steps"] / r["stepping_s"])
+    assert rows["rkpm-scni"]["vs_scni"] == pytest.approx(1.0)
+    assert "node-steps/s" in out

@@ -14,7 +14,8 @@ import resource
 from collections.abc import Callable, Iterable
 from typing import Any
 
-__all__ = ["bench_cases", "run_bench", "format_bench", "sph_bench", "format_sph_bench"]
+__all__ = ["bench_cases", "run_bench", "format_bench", "sph_bench", "format_sph_bench", "explicit_cases",
+           "explicit_bench", "format_explicit_bench"]
 
 L, D = 48.0, 12.0
 
@@ -233,4 +234,106 @@ def format_sph_bench(rows: list[dict]) -> str:
         lines.append(f"{code:15s} {r['n_particles']:9d} {r['steps']:6d} {r['seconds']:8.2f} "
                      f"{r['particle_steps_per_s']:10.3g} {ratio:>15s}")
     lines.append("x PySPH: meshverify's particle-steps/s over PySPH serial / OpenMP at the same count and steps")
+    return "\n".join(lines)
+
+
+# ---- explicit: node-steps per second on the Taylor bar (issue 14) --------------------------------
+#: the Taylor bar's effects for the explicit bench (the scene of studies/taylor_bar.toml)
+TAYLOR_EFFECTS = {"plasticity": {"yield_stress": 0.4e9, "hardening": 0.1e9},
+                  "contact": {"point": [0.0, 0.0], "normal": [0.0, 1.0]}}
+R0, L0 = 3.2e-3, 32.4e-3
+
+
+def taylor_spacing_for(n_nodes: float) -> float:
+    """Grid spacing giving about ``n_nodes`` nodes on the R0 x L0 bar: (R0/h + 1)(L0/h + 1) = n."""
+    import math
+
+    a, b, c = n_nodes - 1.0, -(R0 + L0), -R0 * L0
+    return (-b + math.sqrt(b * b - 4 * a * c)) / (2 * a)
+
+
+def explicit_cases(sizes: Iterable[float], integrations: Iterable[str] | None = None,
+                   t_end: float = 2e-6) -> list[dict]:
+    """Per size: explicit RKPM with each integration and the FEM reference (axisymmetric), SPH-TL
+    (plane strain: meshverify's SPH is 2D Cartesian), all on the grid of the same spacing, each run
+    for the first ``t_end`` seconds of the impact (the step count follows from the stable step)."""
+    integrations = tuple(integrations) if integrations is not None else ("dni", "scni", "mscni", "gauss")
+    cases = []
+    for n in sizes:
+        h = taylor_spacing_for(n)
+        for integ in integrations:
+            method = {"name": "rkpm", "integration": integ}
+            if integ == "mscni":
+                method["stabilization"] = 0.01
+            if integ == "gauss":
+                method["order"] = 2
+            cases.append({"size": n, "label": f"rkpm-{integ}", "spacing": h, "method": method, "axisymmetric": True,
+                          "t_end": t_end})
+        cases.append({"size": n, "label": "fem-Q1", "spacing": h, "method": {"name": "fem", "element": "Q1"},
+                      "axisymmetric": True, "t_end": t_end})
+        cases.append({"size": n, "label": "sph-tl (plane)", "spacing": h, "method": {"name": "sph"},
+                      "axisymmetric": False, "t_end": t_end})
+    return cases
+
+
+def _run_explicit_case(case: dict) -> dict:
+    _exit_with_parent()
+    from .loader import scene_from_dict
+    from .run import run_scene
+
+    def scene(spacing: float, t_end: float) -> dict:
+        return {"name": f"bench-{case['label']}",
+                "problem": {"name": "taylor_bar", "axisymmetric": case["axisymmetric"]},
+                "nodes": {"kind": "grid", "spacing": spacing}, "method": case["method"],
+                "effects": {"dynamics": {"cfl": 0.9, "t_end": t_end}, **TAYLOR_EFFECTS},
+                "outputs": {"norms": [], "vtu": False}}
+
+    run_scene(scene_from_dict(scene(0.8e-3, 0.2e-6)))  # warm-up: compiled kernels loaded, not timed
+    record = run_scene(scene_from_dict(scene(case["spacing"], case["t_end"])))
+    row = {k: case[k] for k in ("size", "label", "spacing", "t_end")}
+    row.update(status=record["status"], error=record.get("error"), n_nodes=record["n_nodes"],
+               max_rss_mb=resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+    if record["status"] != "ok":
+        return row
+    dyn = record.get("dynamics") or {}
+    t = record["timings"]
+    # the time stepping alone: the dynamics effect's seconds (its plasticity and contact terms are
+    # timed apart and added back), so setup (shape functions, operators) is reported separately
+    stepping = sum(t.get(k, 0.0) for k in ("dynamics", "plasticity", "contact"))
+    row.update(steps=int(dyn.get("steps", 0)), stepping_s=stepping, total_s=t["total"],
+               setup_s=t["total"] - stepping)
+    row["node_steps_per_s"] = row["n_nodes"] * row["steps"] / stepping if stepping > 0 else None
+    return row
+
+
+def explicit_bench(cases: list[dict], progress: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
+    """Run each case in a fresh process (spawn), one after the other; rows carry ``vs_scni``, the
+    node-steps/s against explicit RKPM SCNI at the same size in this run."""
+    ctx = mp.get_context("spawn")
+    rows = []
+    for case in cases:
+        with ctx.Pool(1) as pool:
+            rows.append(pool.apply(_run_explicit_case, (case,)))
+        if progress:
+            progress(rows[-1])
+    for row in rows:
+        ref = next((r for r in rows if r["size"] == row["size"] and r["label"] == "rkpm-scni"), None)
+        if ref and ref.get("node_steps_per_s") and row.get("node_steps_per_s"):
+            row["vs_scni"] = row["node_steps_per_s"] / ref["node_steps_per_s"]
+    return rows
+
+
+def format_explicit_bench(rows: list[dict]) -> str:
+    head = (f"{'case':15s} {'nodes':>7s} {'steps':>6s} {'setup s':>8s} {'steps s':>8s} {'node-steps/s':>12s} "
+            f"{'x SCNI':>7s} {'MB':>6s}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        if r.get("status") != "ok":
+            lines.append(f"{r['label']:15s} failed: {r.get('error')}")
+            continue
+        lines.append(f"{r['label']:15s} {r['n_nodes']:7d} {r['steps']:6d} {r['setup_s']:8.2f} {r['stepping_s']:8.2f} "
+                     f"{r['node_steps_per_s']:12.3g} {r.get('vs_scni', float('nan')):7.2f} {r['max_rss_mb']:6.0f}")
+    lines.append("Taylor bar (axisymmetric; SPH-TL in plane strain), first t_end of the impact; node-steps/s = nodes x "
+                 "steps / seconds of time stepping (dynamics with its plasticity and contact terms); x SCNI: against "
+                 "explicit RKPM SCNI at the same size in this run")
     return "\n".join(lines)

@@ -205,6 +205,26 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2) if args.json else format_sph_bench(rows))
         return 0
 
+    if args.suite == "explicit":
+        from .bench import explicit_bench, explicit_cases, format_explicit_bench
+
+        sizes = [2e3, 1e4] if args.quick else [float(v) for v in (args.sizes or "1e4,1e5").split(",")]
+        integrations = [v.strip() for v in args.integrations.split(",")] if args.integrations else None
+
+        def report_explicit(row: dict) -> None:
+            if not args.json:
+                rate = row.get("node_steps_per_s")
+                what = f"{rate:.3g} node-steps/s" if rate else f"failed: {row.get('error')}"
+                print(f"  {row['label']} {row.get('n_nodes')} nodes: {what}", file=sys.stderr, flush=True)
+
+        rows = explicit_bench(explicit_cases(sizes, integrations, args.t_end), report_explicit)
+        if args.out:
+            from .atomic import write_json_atomic
+
+            write_json_atomic(Path(args.out) / "bench_explicit.json", rows)
+        print(json.dumps(rows, indent=2) if args.json else format_explicit_bench(rows))
+        return 0
+
     sizes = [1e3, 4e3] if args.quick else [float(v) for v in (args.sizes or "1e4,1e5,2.5e5").split(",")]
     integrations = [v.strip() for v in args.integrations.split(",")] if args.integrations else None
     cases = bench_cases(sizes, integrations)
@@ -358,10 +378,12 @@ def build_parser() -> argparse.ArgumentParser:
     md.set_defaults(func=_cmd_modes)
     bn = sub.add_parser("bench", help="time RKPM phases next to scikit-fem P1/P2 at equal unknowns, or SPH "
                         "particle-steps/s next to PySPH (--suite sph)")
-    bn.add_argument("--suite", choices=("rkpm", "sph", "pd"), default="rkpm",
-                    help="what to time: rkpm (vs scikit-fem), sph (vs PySPH), pd (bond updates/s, numba vs numpy)")
+    bn.add_argument("--suite", choices=("rkpm", "sph", "pd", "explicit"), default="rkpm",
+                    help="what to time: rkpm (vs scikit-fem), sph (vs PySPH), pd (bond updates/s, numba vs numpy), "
+                    "explicit (node-steps/s on the Taylor bar: RKPM per integration, FEM reference, SPH-TL)")
+    bn.add_argument("--t-end", type=float, default=2e-6, help="explicit: simulated time of each run (s)")
     bn.add_argument("--sizes", default=None, help="node (particle, bond) counts, comma-separated; default rkpm "
-                    "1e4,1e5,2.5e5, sph 1593,1e4,1e5, pd 1e5,1e6,1e7 bonds")
+                    "1e4,1e5,2.5e5, sph 1593,1e4,1e5, pd 1e5,1e6,1e7 bonds, explicit 1e4,1e5")
     bn.add_argument("--steps", default="1000", help="sph: time steps per size (one value, or one per size)")
     bn.add_argument("--pysph", help="sph: python interpreter of a venv with PySPH, to run its example alongside")
     bn.add_argument("--integrations", default=None, help="RKPM integrations to time (default: every registered scheme)")
