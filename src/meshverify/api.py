@@ -1,0 +1,154 @@
+"""The Python API: scenes, runs, studies, patch tests and spurious modes from a script.
+
+    import meshverify as mv
+
+    scene = mv.load_scene("scenes/rkpm/poisson_sine.toml")       # or mv.scene_from_dict({...})
+    result = mv.run(scene)                                        # or mv.run("scene.toml", out="out/")
+    result.status, result.errors["energy"], result.quantities     # the record's fields
+    u = result.evaluate(np.array([[0.5, 0.5]]))                   # u_h at any points (m, 2)
+    table = mv.study("studies/patch_tests.toml", out="out/patch", quick=True, jobs=2)
+    modes = mv.modes(mv.scene_from_dict({...free_square...}), k=10)
+
+Every function raises ``meshverify.errors.SceneError`` for bad input (the message names the key, the
+value and what is allowed) and returns a failed result, never a NaN, for a run that cannot go on.
+This module only launches what the command line launches; it computes no numbers of its own (so
+it is outside the code fingerprint of the results, ``meshverify.fingerprint``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import SceneError
+from .scene import Scene
+from .solution import Solution
+
+__all__ = ["Result", "load_scene", "scene_from_dict", "run", "study", "patch", "modes"]
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file (TOML). ``mv.load_scene("scenes/fem/poisson_sine.toml")``."""
+    from .loader import load_scene as _load
+
+    return _load(path)
+
+
+def scene_from_dict(data: Mapping[str, Any], source: str | None = None) -> Scene:
+    """Validate a scene given as a dict with the TOML file's tables, e.g.
+    ``mv.scene_from_dict({"problem": {"name": "poisson_sine"}, "method": {"name": "rkpm"},
+    "nodes": {"kind": "grid", "spacing": 0.1}})``."""
+    from .loader import scene_from_dict as _from_dict
+
+    return _from_dict(dict(data), source=source)
+
+
+def _as_scene(scene: Scene | Mapping[str, Any] | str | Path) -> Scene:
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, Mapping):
+        return scene_from_dict(scene)
+    if isinstance(scene, str | Path):
+        return load_scene(scene)
+    raise SceneError("scene", type(scene).__name__, "a Scene, a dict of scene tables or a path to a scene file",
+                     "is not a scene")
+
+
+@dataclass(frozen=True)
+class Result:
+    """One run: its result record (``record``, exactly what ``result.json`` holds) and, when the
+    run succeeded, its solution. The record's fields are attributes (``status``, ``error``,
+    ``errors``, ``quantities``, ``timings``, ``cost``, ``effects``, ``notes``, ``dynamics``,
+    ``history``, ``n_nodes``, ``n_dof``, ``h``)."""
+
+    record: dict[str, Any]
+    solution: Solution | None
+
+    def __getattr__(self, name: str) -> Any:
+        if name in _FIELDS:
+            return self.record.get(name)
+        raise AttributeError(f"Result has no field {name!r}; the record's fields: {', '.join(_FIELDS)}")
+
+    @property
+    def ok(self) -> bool:
+        return self.record.get("status") == "ok"
+
+    def _solved(self) -> Solution:
+        if self.solution is None:
+            raise SceneError("result", self.record.get("status"), "a run with status ok",
+                             f"has no solution (the run failed: {self.record.get('error')})")
+        return self.solution
+
+    @property
+    def nodes(self) -> np.ndarray:
+        """Node (particle) positions (n, d) of the solution."""
+        return self._solved().nodes
+
+    @property
+    def values(self) -> np.ndarray:
+        """Nodal values (n, ncomp): u_h at the nodes (Galerkin) or the particle displacements."""
+        return self._solved().values
+
+    def evaluate(self, points: np.ndarray) -> np.ndarray:
+        """u_h at ``points`` (m, 2): (m, ncomp). Galerkin methods evaluate their shape functions;
+        particle methods interpolate (see ``meshverify.solution.ParticleSolution``)."""
+        return self._solved().evaluate(np.asarray(points, float))
+
+    def gradient(self, points: np.ndarray) -> np.ndarray:
+        """grad u_h at ``points`` (m, 2): (m, ncomp, 2)."""
+        return self._solved().gradient(np.asarray(points, float))
+
+
+_FIELDS = ("scene", "scene_key", "problem", "method", "status", "error", "errors", "quantities", "timings", "cost",
+           "effects", "effect_timings", "notes", "dynamics", "history", "n_nodes", "n_dof", "h", "version", "code")
+
+
+def run(scene: Scene | Mapping[str, Any] | str | Path, out: str | Path | None = None) -> Result:
+    """Solve one scene and measure it: ``mv.run("scene.toml")``; with ``out`` the run's folder
+    (result.json, fields.vtu, ...) is written as ``meshverify run --out`` writes it."""
+    from .run import run_scene_with_solution
+
+    record, solution = run_scene_with_solution(_as_scene(scene), out)
+    return Result(record, solution)
+
+
+def study(study: str | Path | Mapping[str, Any], out: str | Path, quick: bool = False, jobs: int = 1,
+          force: bool = False, progress: bool = False, report: bool = True):
+    """Run a study (a file as in studies/, or its dict) into ``out`` and return its results table
+    (a pandas DataFrame, one row per run, as results.parquet); cached runs computed by this code
+    are reused (``force`` reruns them). ``report`` renders report.md and index.html as well."""
+    from .studies import load_study, run_study, study_from_dict
+
+    if not isinstance(jobs, int) or isinstance(jobs, bool) or jobs < 1:
+        raise SceneError("jobs", jobs, "a positive integer", "is not a positive integer")
+    s = (study_from_dict(dict(study), quick=quick) if isinstance(study, Mapping)
+         else load_study(study, quick=quick))
+    summary = run_study(s, out, jobs=jobs, force=force, progress=progress)
+    if report:
+        from .report import render_report
+
+        render_report(Path(out))
+    return summary["table"]
+
+
+def patch(nodes: str = "grid", spacing: float = 0.25, quadratic: bool = True) -> list[dict[str, Any]]:
+    """The patch tests of every Galerkin method and integration on one node set (``nodes``: grid,
+    perturbed or random), as ``meshverify patch``: one row per (method, patch) with its errors."""
+    from .patch import patch_cases, run_patch_suite
+
+    table: dict[str, Any] = {"kind": nodes, "spacing": spacing}
+    return run_patch_suite([table], patch_cases(quadratic=quadratic))
+
+
+def modes(scene: Scene | Mapping[str, Any] | str | Path, k: int = 10) -> dict[str, Any]:
+    """Zero-energy and low-energy modes of a free body (``meshverify modes``): n_zero, n_rigid,
+    n_spurious, the lowest eigenvalues and the stability ratios r = (d.K d) / (d.K_ref d)."""
+    from .modes import analyse_modes
+
+    if not isinstance(k, int) or isinstance(k, bool) or k < 1:
+        raise SceneError("k", k, "a positive integer", "is not a positive integer")
+    return analyse_modes(_as_scene(scene), k=k)
