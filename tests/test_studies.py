@@ -160,3 +160,53 @@ product = { "nodes.spacing" = [0.25, 0.125] }
     assert code == 0  # without --strict the same study is a report, not a verdict
     code, _, err = cli("patch", "--nodes", "random", "--spacing", "0.25", "--linear-only", "--strict")
     assert code == 1 and "patch FAIL   patch_linear rkpm dni" in err  # DNI fails the patch test
+
+
+def test_junit_has_one_case_per_run_rate_and_patch_row_with_the_failures(tmp_path, cli):
+    """issue 16, item 3: the JUnit file that CI dashboards read, on a study with one rate FAIL and two
+    failed runs, and on a patch suite where DNI fails."""
+    import xml.etree.ElementTree as ET
+
+    study = tmp_path / "s.toml"
+    study.write_text('''name = "strict"
+description = "one rate FAIL and two failed runs"
+duration = "seconds"
+norms = ["l2"]
+[base]
+problem = { name = "poisson_sine" }
+nodes = { kind = "grid", spacing = 0.25 }
+outputs = { norms = ["l2"], vtu = false }
+[sweep]
+methods = [{ name = "fem", element = "P1" },
+           { name = "rkpm", integration = "scni", basis = 2, support = 1.2, label = "broken" }]
+product = { "nodes.spacing" = [0.25, 0.125] }
+[expected_rates]
+"fem-P1" = { l2 = 3.0 }
+''')
+    code, out, _ = cli("study", study, "--out", tmp_path / "out", "--no-report", "--no-progress",
+                       "--junit", tmp_path / "study.xml", "--json")
+    assert code == 0
+    suite = ET.parse(tmp_path / "study.xml").getroot().find("testsuite")
+    cases = suite.findall("testcase")
+    failed = {c.get("classname") + " " + c.get("name"): c.find("failure").get("message")
+              for c in cases if c.find("failure") is not None}
+    assert len(cases) == 5 and suite.get("failures") == "3"  # 4 runs + fem-P1's l2 rate
+    assert failed["strict.fem-P1 rate l2"].startswith("rate FAIL: judged on 3 finest, fitted 1.90, expected 3.00")
+    assert sum(k.startswith("strict.broken run") for k in failed) == 2
+    assert all("RK moment matrix" in v for k, v in failed.items() if k.startswith("strict.broken"))
+    rates = json.loads(out[out.index("["):out.rindex("]") + 1])
+    assert [(r["curve"], r["norm"], r["result"]) for r in rates] == [("fem-P1", "l2", "FAIL")]
+
+    code, _, _ = cli("patch", "--nodes", "random", "--spacing", "0.25", "--linear-only", "--junit",
+                     tmp_path / "patch.xml")
+    cases = ET.parse(tmp_path / "patch.xml").getroot().find("testsuite").findall("testcase")
+    bad = [c.get("classname") for c in cases if c.find("failure") is not None]
+    assert code == 0 and len(cases) > 10 and "patch.rkpm-dni" in bad and "patch.fem-P1" not in bad
+
+
+def test_a_study_file_given_to_run_and_a_scene_given_to_study_say_so(tmp_path, cli):
+    root = Path(__file__).parent.parent
+    code, _, err = cli("run", root / "studies" / "patch_tests.toml", "--out", tmp_path / "o")
+    assert code == 2 and "is a study file (it has [base] or [sweep]): run it with `meshverify study" in err
+    code, _, err = cli("study", root / "scenes" / "fem" / "poisson_sine.toml", "--out", tmp_path / "o")
+    assert code == 2 and "is a scene file: run it with `meshverify run" in err

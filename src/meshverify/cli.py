@@ -89,11 +89,53 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def write_junit(path: str | Path, suite: str, cases: list[dict[str, Any]]) -> None:
+    """JUnit XML (the format CI dashboards read): one <testcase> per case, each a dict with
+    ``name``, ``classname``, ``time`` (s) and, when it did not pass, ``failure`` (the message);
+    written atomically."""
+    import xml.etree.ElementTree as ET
+
+    from .atomic import atomic_path
+
+    failures = sum(1 for c in cases if c.get("failure"))
+    root = ET.Element("testsuites", name="meshverify", tests=str(len(cases)), failures=str(failures))
+    ts = ET.SubElement(root, "testsuite", name=suite, tests=str(len(cases)), failures=str(failures), errors="0")
+    for c in cases:
+        tc = ET.SubElement(ts, "testcase", name=str(c["name"]), classname=str(c["classname"]),
+                           time=f"{float(c.get('time') or 0.0):.3f}")
+        if c.get("failure"):
+            ET.SubElement(tc, "failure", message=str(c["failure"])).text = str(c["failure"])
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_path(path) as tmp:
+        ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
+
+
+def _file_kind(path: str) -> str | None:
+    """'study' or 'scene' from a TOML file's top-level tables, None if it cannot be read (the
+    loader then reports why)."""
+    import tomllib
+
+    try:
+        data = tomllib.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+    if "base" in data or "sweep" in data:
+        return "study"
+    if "problem" in data or "method" in data:
+        return "scene"
+    return None
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from .loader import load_scene
     from .run import run_scene
 
     _check_out(args.out)
+    if _file_kind(args.scene) == "study":
+        raise SceneError("scene", args.scene, "a scene file ([problem], [method], [nodes], ...)",
+                         "is a study file (it has [base] or [sweep]): run it with `meshverify study "
+                         f"{args.scene} --out DIR`")
     scene = load_scene(args.scene)
     record = run_scene(scene, args.out)
     if args.json:
@@ -139,6 +181,16 @@ def _cmd_patch(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2))
     else:
         print(format_rows(rows))
+    if args.junit:
+        def variant(r: dict) -> str:
+            order = f"-o{r['order']}" if r.get("order") and r["method"] != "fem" else ""
+            return f"patch.{r['method']}-{r['integration']}{order}" + (f"-{r['cells']}" if r.get("cells") else "")
+
+        write_junit(args.junit, "patch", [
+            {"name": f"{r['problem']} {r['nodes']}", "classname": variant(r),
+             "failure": None if r["passed"] else (f"max error {r['max_error']:.2e}, L2 {r['l2_error']:.2e}"
+                                                  + (f": {r['error']}" if r.get("error") else ""))}
+            for r in rows])
     if args.strict:
         failed = [r for r in rows if not r["passed"]]
         for r in failed:
@@ -254,6 +306,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from .studies import load_study, run_study
 
     _check_out(args.out)
+    if _file_kind(args.study) == "scene":
+        raise SceneError("study", args.study, "a study file ([base] and [sweep])",
+                         f"is a scene file: run it with `meshverify run {args.study} --out DIR`")
     study = load_study(args.study, quick=args.quick)
     print(f"study    {study.name}: {len(study.runs)} runs ({study.kind})" +
           (f"; {study.duration}" if study.duration else ""), file=sys.stderr)
@@ -276,6 +331,20 @@ def _cmd_study(args: argparse.Namespace) -> int:
                 print(f"{r['curve']:22s} {r['norm']:7s} {r['levels']:6d} {r['err_finest']:10.3e} {r['fitted']:6.2f} "
                       f"{r['fitted_finest3']:8.2f} {r['range']:>10s} {judged:6.2f} {exp:>8s}  {r['result']}"
                       + (f": {r['reason']}" if r["reason"] else ""))
+    if args.json:
+        print(json.dumps([{k: (None if isinstance(v, float) and not np.isfinite(v) else v)
+                           for k, v in r.items()} for r in rates.to_dict("records")] if len(rates) else [],
+                         indent=2, default=str))
+    if args.junit:
+        cases = [{"name": f"run {r['run_id']}", "classname": f"{study.name}.{r['label']}",
+                  "time": r.get("t_total"), "failure": None if r["status"] == "ok" else f"run failed: {r['error']}"}
+                 for _, r in summary["table"].iterrows()]
+        if len(rates):
+            cases += [{"name": f"rate {r['norm']}", "classname": f"{study.name}.{r['curve']}",
+                       "failure": (f"rate FAIL: judged on {r['range']}, fitted {_judged(r):.2f}, expected "
+                                   f"{r['expected']:.2f}") if r["result"] == "FAIL" else None}
+                      for _, r in rates.iterrows()]
+        write_junit(args.junit, study.name, cases)
     code = 0
     if args.strict:
         failures = [f"failed run   {r['label']} {r['run_id']}: {r['error']}"
@@ -369,6 +438,7 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--linear-only", action="store_true", help="skip the quadratic patch test")
     pt.add_argument("--json", action="store_true", help="print the rows as JSON")
     pt.add_argument("--strict", action="store_true", help="exit 1 when a patch row does not pass, one line each")
+    pt.add_argument("--junit", metavar="FILE", help="write JUnit XML: one test case per patch row")
     pt.set_defaults(func=_cmd_patch)
     md = sub.add_parser("modes", help="zero-energy modes and stability ratio of a free body")
     md.add_argument("scene", help="scene file (TOML) of a free-floating problem, e.g. free_square")
@@ -403,6 +473,8 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--no-progress", action="store_true", help="no progress bar")
     st.add_argument("--strict", action="store_true",
                     help="exit 1 when a rate FAILs (in its judged range) or a run failed, one line per failure")
+    st.add_argument("--json", action="store_true", help="also print the rates table as JSON")
+    st.add_argument("--junit", metavar="FILE", help="write JUnit XML: one test case per run and per (label, norm) rate")
     st.set_defaults(func=_cmd_study)
     rp = sub.add_parser("report", help="render report.md, index.html and figures from a study folder")
     rp.add_argument("dir", help="study output folder")
