@@ -60,10 +60,12 @@ def test_study_returns_the_results_table(tmp_path):
     assert (tmp_path / "p" / "results.parquet").is_file()
 
 
-def test_modes_counts_the_rigid_modes_of_a_free_square():
+def test_modes_counts_the_rigid_modes_of_a_free_square(tmp_path):
     out = mv.modes({"problem": {"name": "free_square"}, "method": {"name": "rkpm", "integration": "scni"},
-                    "nodes": {"kind": "grid", "spacing": 0.2}}, k=4)
+                    "nodes": {"kind": "grid", "spacing": 0.2}}, k=4, out=tmp_path)
     assert out["n_rigid"] == 3 and out["n_spurious"] == 0
+    assert (tmp_path / "lowest_mode.png").is_file()
+    assert json.loads((tmp_path / "modes.json").read_text())["n_rigid"] == 3
 
 
 def test_the_readme_example_runs():

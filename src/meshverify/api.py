@@ -62,8 +62,9 @@ def _as_scene(scene: Scene | Mapping[str, Any] | str | Path) -> Scene:
 class Result:
     """One run: its result record (``record``, exactly what ``result.json`` holds) and, when the
     run succeeded, its solution. The record's fields are attributes (``status``, ``error``,
-    ``errors``, ``quantities``, ``timings``, ``cost``, ``effects``, ``notes``, ``dynamics``,
-    ``history``, ``n_nodes``, ``n_dof``, ``h``)."""
+    ``traceback`` (an unexpected exception in a method, e.g. your own), ``errors``, ``quantities``,
+    ``timings``, ``cost``, ``effects``, ``notes``, ``dynamics``, ``history``, ``n_nodes``, ``n_dof``,
+    ``h``)."""
 
     record: dict[str, Any]
     solution: Solution | None
@@ -103,8 +104,9 @@ class Result:
         return self._solved().gradient(np.asarray(points, float))
 
 
-_FIELDS = ("scene", "scene_key", "problem", "method", "status", "error", "errors", "quantities", "timings", "cost",
-           "effects", "effect_timings", "notes", "dynamics", "history", "n_nodes", "n_dof", "h", "version", "code")
+_FIELDS = ("scene", "scene_key", "problem", "method", "status", "error", "traceback", "errors", "quantities",
+           "timings", "cost", "effects", "effect_timings", "notes", "dynamics", "history", "n_nodes", "n_dof", "h",
+           "version", "code")
 
 
 def run(scene: Scene | Mapping[str, Any] | str | Path, out: str | Path | None = None) -> Result:
@@ -144,11 +146,19 @@ def patch(nodes: str = "grid", spacing: float = 0.25, quadratic: bool = True) ->
     return run_patch_suite([table], patch_cases(quadratic=quadratic))
 
 
-def modes(scene: Scene | Mapping[str, Any] | str | Path, k: int = 10) -> dict[str, Any]:
+def modes(scene: Scene | Mapping[str, Any] | str | Path, k: int = 10, out: str | Path | None = None) -> dict[str, Any]:
     """Zero-energy and low-energy modes of a free body (``meshverify modes``): n_zero, n_rigid,
-    n_spurious, the lowest eigenvalues and the stability ratios r = (d.K d) / (d.K_ref d)."""
+    n_spurious, the lowest eigenvalues and the stability ratios r = (d.K d) / (d.K_ref d); with
+    ``out``, modes.json and the picture of the lowest mode (lowest_mode.png) are written there."""
     from .modes import analyse_modes
 
     if not isinstance(k, int) or isinstance(k, bool) or k < 1:
         raise SceneError("k", k, "a positive integer", "is not a positive integer")
-    return analyse_modes(_as_scene(scene), k=k)
+    result = analyse_modes(_as_scene(scene), k=k)
+    if out is not None:
+        from .atomic import write_json_atomic
+        from .report.modes import plot_mode
+
+        write_json_atomic(Path(out) / "modes.json", result)
+        plot_mode(result, Path(out) / "lowest_mode.png")
+    return result
