@@ -24,6 +24,8 @@ __all__ = [
     "patch_figure",
     "modes_figure",
     "history_figure",
+    "probe_figure",
+    "energy_figure",
     "damage_figure",
 ]
 
@@ -270,6 +272,91 @@ def history_figure(history: Mapping[str, Sequence[float]], path: Path, title: st
     ax.grid(alpha=0.3)
     if title:
         axes[0, 0].set_title(title)
+    return _save(fig, path)
+
+
+def _grid(plt, n: int, width: float = 4.2, height: float = 3.2, sharey: bool = False):
+    """A grid of ``n`` axes, at most 3 a row; unused cells are hidden. Returns (fig, [axes])."""
+    ncols = min(max(n, 1), 3)
+    nrows = -(-max(n, 1) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(width * ncols, height * nrows), squeeze=False, sharey=sharey,
+                             layout="constrained")
+    flat = list(axes.ravel())
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return fig, flat[:max(n, 1)]
+
+
+def probe_figure(
+    panels: Mapping[str, Sequence[tuple[str, np.ndarray, np.ndarray]]],
+    probe: str,
+    path: Path,
+    colour: Mapping[str, Any],
+    log: bool = False,
+) -> Path:
+    """Time history of one probe of explicit runs. ``panels[curve] = [(run name, t, values), ...]``.
+
+    When every curve has a single run, all runs share one axes (one colour per curve); otherwise one
+    panel per curve with one line per run (its refinement level). ``log``: logarithmic value axis
+    (growth, such as the rms deviation of the tensile instability, is then a straight line when it
+    is exponential)."""
+    plt = _plt()
+    single = all(len(runs) <= 1 for runs in panels.values())
+    if single:
+        fig, ax = plt.subplots(figsize=(6.8, 4.4))
+        axes = {name: ax for name in panels}
+    else:
+        fig, flat = _grid(plt, len(panels), sharey=True)
+        axes = dict(zip(panels, flat, strict=False))
+    for name, runs in panels.items():
+        ax = axes[name]
+        for j, (run, t, y) in enumerate(runs):
+            c = colour.get(name) if single else plt.get_cmap("viridis")(j / max(len(runs) - 1, 1) * 0.85)
+            ax.plot(t, y, color=c, lw=1.3, label=name if single else run,
+                    ls="-" if single or j == len(runs) - 1 else (0, (4, 1.5)))
+        if not single:
+            ax.set_title(name, fontsize=9)
+    for ax in dict.fromkeys(axes.values()):
+        if log:
+            ax.set_yscale("log")
+        ax.set_xlabel("t")
+        ax.set_ylabel(probe)
+        ax.grid(True, which="both", alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
+    if single:
+        ax.set_title(f"{probe} against t" + (" (log axis)" if log else ""))
+    return _save(fig, path)
+
+
+#: history channels that are energies (drawn together); the others, but t and dt, are probes
+ENERGIES: tuple[str, ...] = ("kinetic", "strain", "elastic_energy", "plastic_dissipation", "external_work",
+                             "boundary_work", "constraint_work", "balance")
+
+
+def energy_figure(panels: Mapping[str, tuple[str, Mapping[str, Sequence[float]]]], path: Path) -> Path:
+    """Energy histories, one panel per curve: ``panels[curve] = (run name, history)`` with ``t`` and
+    the energy channels of ``ENERGIES`` that it recorded (all-zero channels are left out; the balance
+    H(t) - H(0) dashed)."""
+    plt = _plt()
+    fig, flat = _grid(plt, len(panels))
+    cmap = plt.get_cmap("tab10")
+    for ax, (name, (run, history)) in zip(flat, panels.items(), strict=False):
+        t = np.asarray(history["t"], dtype=float)
+        for k, ch in enumerate(ENERGIES):
+            if ch not in history:
+                continue
+            y = np.asarray(history[ch], dtype=float)
+            if y.shape != t.shape or not np.any(np.nan_to_num(y) != 0):
+                continue
+            ax.plot(t, y, color="k" if ch == "balance" else cmap(k), lw=1.2, ls="--" if ch == "balance" else "-",
+                    label=ch)
+        ax.set_title(f"{name} ({run})", fontsize=9)
+        ax.set_xlabel("t")
+        ax.set_ylabel("energy")
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     return _save(fig, path)
 
 

@@ -1,8 +1,11 @@
 """Render a study folder into ``report.md``, ``index.html`` and ``figures/*.png``.
 
-Reads only what a study wrote (``DIR/study.json`` and ``DIR/results.parquet``, plus the mode pictures
-it drew); never solves. Each section says what is missing instead of failing: absent columns, norms
-that were not computed, a single refinement level, failed runs (always listed with their messages).
+Reads only what a study wrote (``DIR/study.json``, ``DIR/results.parquet`` and the run records
+``DIR/runs/<run_id>/result.json``, plus the mode pictures it drew); never solves. A section appears
+only when the study has what it needs (convergence: an error norm over >= 2 levels; time to reach an
+error level: error levels and an error norm or a quantity with a meaningful reference over >= 2
+levels; time histories: records with a "history"; failed runs: a run that did not finish ok), and
+says what is missing instead of failing: absent columns, norms that were not computed.
 
 Layout written::
 
@@ -12,13 +15,17 @@ Layout written::
     DIR/figures/cost_<norm>.png         kind run: error vs t_total with the Pareto front
     DIR/figures/time_split.png          kind run: seconds per phase at each curve's finest run
     DIR/figures/patch_l2.png            kind patch: L2 error per case grouped by node set
-    DIR/figures/modes_energy_ratio.png  kind modes: energy_ratio_min vs h
+    DIR/figures/quantity_<q>.png        kind run: a quantity's relative error vs h and n_dof (meaningful reference)
+    DIR/figures/history_<probe>.png     kind run, explicit runs: a recorded probe against t, per label and level
+    DIR/figures/history_energies.png    kind run, explicit runs: the energies of each label's finest run
+    DIR/figures/modes_energy_ratio.png  kind modes: energy_ratio_min vs h (the mode pictures are the runs')
 """
 
 from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,6 +68,7 @@ class _Ctx:
     doc: Document
     figures: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    _records: dict[str, dict[str, Any]] | None = None
 
     @property
     def figdir(self) -> Path:
@@ -82,6 +90,24 @@ class _Ctx:
         ok = self.ok
         names = sorted(curve_key(ok).unique()) if len(ok) else []
         return figs.colours(names)
+
+    @property
+    def records(self) -> dict[str, dict[str, Any]]:
+        """{run_id: runs/<run_id>/result.json} of the ok runs that wrote one (read once; an unreadable
+        record is left out)."""
+        if self._records is None:
+            self._records = {}
+            ok = self.ok
+            if "run_id" in ok.columns and (self.out / "runs").is_dir():
+                for run_id in ok["run_id"].astype(str):
+                    path = self.out / "runs" / run_id / "result.json"
+                    try:
+                        record = json.loads(path.read_text(encoding="utf-8"))
+                    except (OSError, ValueError):
+                        continue
+                    if isinstance(record, dict):
+                        self._records[run_id] = record
+        return self._records
 
 
 def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> dict[str, Any]:
@@ -107,7 +133,7 @@ def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> d
 
     kind = study.get("kind") or _infer_kind(df)
     sections: dict[str, list[Callable[[_Ctx], None]]] = {
-        "run": [_convergence, _cost, _quantities, _final_state],
+        "run": [_convergence, _cost, _quantities, _histories, _final_state],
         "patch": [_patch],
         "modes": [_modes],
     }
@@ -232,6 +258,93 @@ def _usable(ctx: _Ctx, norm: str, what: str) -> bool:
 
 # ---- sections -------------------------------------------------------------------------------------
 
+def _norms_with_values(ctx: _Ctx) -> list[str]:
+    """The study's norms that have a finite error in an ok run."""
+    ok = ctx.ok
+    return [n for n in _norms(ctx) if np.isfinite(_num(ok, f"err_{n}")).any()]
+
+
+def _max_levels(ok: pd.DataFrame, col: str) -> int:
+    """The most refinement levels (distinct h with a finite positive ``col``) that one curve has."""
+    if ok.empty or col not in ok.columns:
+        return 0
+    keys, h, e = curve_key(ok), _num(ok, "h"), _num(ok, col)
+    return max((n_levels(h[keys == k], e[keys == k]) for k in keys.unique()), default=0)
+
+
+@dataclass(frozen=True)
+class _QInfo:
+    """How a quantity of interest is shown: with a relative error (``relative``) or by its value."""
+
+    relative: bool
+    reference: str  # the recorded reference(s) as text; "" when the runs' records are not there
+    why: str = ""  # why no relative error is shown
+
+
+def _problem_sweep(rows: pd.DataFrame) -> tuple[str, str] | None:
+    """The first swept problem parameter (a ``problem.*`` column) taking more than one value in ``rows``."""
+    for col in rows.columns:
+        if str(col).startswith("problem.") and rows[col].astype(str).nunique() > 1:
+            return str(col), ", ".join(_value(v) for v in dict.fromkeys(rows[col].tolist()))
+    return None
+
+
+def _quantity_info(ctx: _Ctx) -> dict[str, _QInfo]:
+    """{quantity: how to show it} for every quantity with a finite value in an ok run.
+
+    A relative error is shown only against a meaningful reference, read from the run records: not
+    None (a quantity reported by its value), not 0 (the relative error would be |value|), and not one
+    value shared by runs of different problems (a swept ``problem.*`` parameter with more than one
+    value: then the reference is a nominal value, such as the growth factor 1 of a stable run, and
+    not each run's answer). Without run records the table decides: a relative error that is finite
+    and not |value| (reference 0)."""
+    ok = ctx.ok
+    names = sorted({c[2:-6] for c in ctx.df.columns if c.startswith("q_") and c.endswith("_value")})
+    names = [q for q in names if np.isfinite(_num(ok, f"q_{q}_value")).any()]
+    records = ctx.records
+    ids = ok["run_id"].astype(str) if "run_id" in ok.columns else pd.Series("", index=ok.index)
+    out: dict[str, _QInfo] = {}
+    for q in names:
+        value, rel = _num(ok, f"q_{q}_value"), _num(ok, f"q_{q}_rel_error")
+        refs: dict[Any, Any] = {}
+        for i, rid in ids.items():
+            entry = ((records.get(rid) or {}).get("quantities") or {}).get(q)
+            if isinstance(entry, dict) and np.isfinite(value.loc[i]):
+                refs[i] = entry.get("reference")
+        has_rel = bool(np.isfinite(rel).any())
+        if not refs:  # no run records: judge on the table
+            relative = has_rel and not np.allclose(rel, np.abs(value), equal_nan=True)
+            out[q] = _QInfo(relative, "", "" if relative else "its reference is 0 or not recorded")
+            continue
+        finite = sorted({f for f in (_float(r, float("nan")) for r in refs.values() if r is not None)
+                         if np.isfinite(f)})
+        text = ", ".join(f"{v:g}" for v in finite)
+        if not finite:
+            out[q] = _QInfo(False, "none", "no reference (reported by its value)")
+        elif all(v == 0 for v in finite):
+            out[q] = _QInfo(False, text, "reference 0 (a relative error would repeat |value|)")
+        elif len(finite) == 1 and (sweep := _problem_sweep(ok.loc[list(refs)])) is not None:
+            out[q] = _QInfo(False, text, f"reference {text} for every {sweep[0]} ({sweep[1]}): a nominal value, "
+                                         "not each run's answer")
+        else:
+            out[q] = _QInfo(has_rel, text, "" if has_rel else "no relative error recorded")
+    return out
+
+
+def _measures(ctx: _Ctx) -> list[tuple[str, str]]:
+    """(name, column) of every error with a finite value in an ok run: the study's norms (err_<norm>),
+    then the quantities with a meaningful reference (q_<name>_rel_error)."""
+    out = [(n, f"err_{n}") for n in _norms_with_values(ctx)]
+    return out + [(q, f"q_{q}_rel_error") for q, info in _quantity_info(ctx).items() if info.relative]
+
+
+def _timed_measures(ctx: _Ctx) -> list[tuple[str, str]]:
+    """The errors a time-to-reach table can interpolate: error levels given, runs timed, >= 2 levels."""
+    if not _levels(ctx) or not (_num(ctx.ok, "t_total") > 0).any():
+        return []
+    return [(n, c) for n, c in _measures(ctx) if _max_levels(ctx.ok, c) >= 2]
+
+
 def _summary(ctx: _Ctx, kind: str) -> None:
     doc, df, study = ctx.doc, ctx.df, ctx.study
     doc.heading("Summary")
@@ -242,10 +355,10 @@ def _summary(ctx: _Ctx, kind: str) -> None:
     curves = sorted(curve_key(ctx.ok).unique()) if n_ok else []
     rows = [["kind", kind], ["runs", fmt_int(len(df))], ["ok", fmt_int(n_ok)], ["failed / not ok", fmt_int(n_bad)],
             ["curves (labels)", ", ".join(curves) or "-"]]
-    if study.get("norms"):
-        rows.append(["fitted norms", ", ".join(map(str, study["norms"]))])
-    if study.get("error_levels"):
-        rows.append(["error levels", ", ".join(fmt(v) for v in study["error_levels"])])
+    if kind == "run" and _norms_with_values(ctx):  # norms and levels only where a section uses them
+        rows.append(["fitted norms", ", ".join(_norms_with_values(ctx))])
+    if kind == "run" and _timed_measures(ctx):
+        rows.append(["error levels", ", ".join(fmt(v) for v in _levels(ctx))])
     for col in study.get("swept") or []:
         if col in df.columns:
             vals = list(dict.fromkeys(df[col].tolist()))
@@ -261,25 +374,22 @@ def _convergence(ctx: _Ctx) -> None:
     """Section: error vs h and vs n_dof per norm, and the rates table (fitted vs expected); absent when
     the study measures no error norm (its results are then its quantities)."""
     doc = ctx.doc
-    if not _norms(ctx) or not any(f"err_{n}" in ctx.df.columns and np.isfinite(_num(ctx.df, f"err_{n}")).any()
-                                  for n in _norms(ctx)):
+    if not _norms_with_values(ctx):
         return
-    doc.heading("Convergence")
     ok = ctx.ok
-    if ok.empty:
-        doc.para("No ok runs: nothing to fit.")
-        return
     if not np.isfinite(_num(ok, "h")).any():
         ctx.note('column "h" is missing or empty: convergence rates cannot be fitted')
+        return
+    norms = [n for n in _norms(ctx) if _usable(ctx, n, "convergence")]
+    if not any(_max_levels(ok, f"err_{n}") >= 2 for n in norms):
+        ctx.note("every label has a single refinement level: no convergence to show (a slope needs >= 2 levels)")
+        return
+    doc.heading("Convergence")
     doc.para("Relative errors of the ok runs, one line per label. The fitted slope is np.polyfit of log error on "
              "log h over all of a label's runs (and over its three finest levels); dashed triangles show the "
              "expected slope where the study gives one.")
-    if not _norms(ctx):
-        doc.para("This study measures no error norm: its results are the quantities of interest below.")
-        return
     colour = ctx.colour()
     expected_rates = ctx.study.get("expected_rates") or {}
-    norms = [n for n in _norms(ctx) if _usable(ctx, n, "convergence")]
     for norm in norms:
         curves = _curves(ok, {"h": "h", "n_dof": "n_dof", "err": f"err_{norm}"})
         curves = {k: v for k, v in curves.items() if np.isfinite(v["err"]).any()}
@@ -330,16 +440,16 @@ def _convergence(ctx: _Ctx) -> None:
 
 
 def _cost(ctx: _Ctx) -> None:
-    """Section: error vs time with the Pareto front, time to reach each error level, time per phase."""
+    """Section: error vs time with the Pareto front, time to reach each error level, time per phase;
+    "Cost" (the time per phase only) when the study measures no error."""
     doc = ctx.doc
-    doc.heading("Cost of accuracy")
     ok = ctx.ok
     if ok.empty:
-        doc.para("No ok runs: no timings to show.")
         return
     if not (_num(ok, "t_total") > 0).any():
         ctx.note('column "t_total" is missing or empty: the cost of accuracy cannot be shown')
         return
+    doc.heading("Cost of accuracy" if _measures(ctx) else "Cost")
     tc = cost_column(ok)
     what = ("solution time t_solution (nodes, shape functions, integration, assembly, solve, effects; "
             "without error norms, quantities, output and compilation)" if tc == "t_solution" else
@@ -369,22 +479,19 @@ def _cost(ctx: _Ctx) -> None:
                       [[keys.iloc[i], fmt(_num(ok, "h").iloc[i]), fmt_int(_num(ok, "n_dof").iloc[i]), fmt(t[i]),
                         fmt(e[i])] for i in idx])
 
-    levels = _levels(ctx)
-    if norms:
+    levels, timed = _levels(ctx), _timed_measures(ctx)
+    if timed:
         doc.heading("Time to reach an error level", 3)
-    if not norms:
-        pass  # no error norm: the quantities' error against time is drawn below
-    elif not levels:
-        doc.para("study.json gives no error_levels: no time-to-accuracy table.")
-    else:
-        table = cost_table(ok, norms, levels)
-        doc.para(f"Seconds ({tc}) each label needs to reach the error level, interpolated linearly in "
+        frame = ok.assign(**{f"err_m{k}": _num(ok, col) for k, (_, col) in enumerate(timed)})
+        table = cost_table(frame, [f"m{k}" for k in range(len(timed))], levels)
+        doc.para(f"Seconds ({tc}) each label needs to reach the error level (a norm's relative error, or a "
+                 "quantity's relative error against its reference), interpolated linearly in "
                  "log t against log error between neighbouring runs of its own curve. \"not reached\": "
                  "its finest run is still above the level; \"above range\": its cheapest run is already "
                  "below the level (that run's time is an upper bound).")
         rows = []
         for _, r in table.iterrows():
-            row = [r["curve"], r["norm"], f"{fmt(r['err_min'])} .. {fmt(r['err_max'])}"]
+            row = [r["curve"], timed[int(r["norm"][1:])][0], f"{fmt(r['err_min'])} .. {fmt(r['err_max'])}"]
             for lv in levels:
                 v = r[repr(lv)]
                 if np.isfinite(v):
@@ -394,7 +501,7 @@ def _cost(ctx: _Ctx) -> None:
                 else:
                     row.append("not reached")
             rows.append(row)
-        doc.table(["label", "norm", "error range", *[f"t to {fmt(lv)} [s]" for lv in levels]], rows)
+        doc.table(["label", "norm or quantity", "error range", *[f"t to {fmt(lv)} [s]" for lv in levels]], rows)
 
     doc.heading("Time per phase", 3)
     phases = phase_table(ok)
@@ -412,17 +519,17 @@ def _cost(ctx: _Ctx) -> None:
 
 
 def _quantities(ctx: _Ctx) -> None:
-    """Section: quantities of interest (q_<name>_value / q_<name>_rel_error) at each label's finest run."""
-    names = sorted({c[2:-6] for c in ctx.df.columns if c.startswith("q_") and c.endswith("_value")})
-    if not names or ctx.ok.empty:
+    """Section: quantities of interest (q_<name>_value, and q_<name>_rel_error where the reference is
+    meaningful: see ``_quantity_info``) of every run, or of each label's finest run in a large study."""
+    info = _quantity_info(ctx)
+    if not info or ctx.ok.empty:
         return
+    names = list(info)
     ctx.doc.heading("Quantities of interest")
     every = len(ctx.ok) <= 40  # small studies: every run; larger ones: each label's finest
     fin = ctx.ok.assign(_k=curve_key(ctx.ok)).sort_values(["_k", "h"]).assign(curve=lambda d: d["_k"]) \
         if every else finest_rows(ctx.ok)
-    # a quantity whose reference is 0 (a growth rate, a mode number) has rel_error = |value|: no column
-    relative = {q: not np.allclose(_num(ctx.ok, f"q_{q}_rel_error"), np.abs(_num(ctx.ok, f"q_{q}_value")),
-                                   equal_nan=True) for q in names}
+    relative = {q: info[q].relative for q in names}
     headers = ["label", "h"]
     for q in names:
         headers += [f"{q}", f"{q} rel. error"] if relative[q] else [q]
@@ -434,9 +541,18 @@ def _quantities(ctx: _Ctx) -> None:
             if relative[q]:
                 row.append(fmt(_float(r.get(f"q_{q}_rel_error"), float("nan"))))
         rows.append(row)
-    ctx.doc.para("Value and relative error against the reference " + ("of every run." if every else
-                                                                       "at each label's finest run."))
+    which = "of every run." if every else "at each label's finest run."
+    ctx.doc.para(("Value and relative error against the reference " if any(relative.values()) else "Value ") + which)
     ctx.doc.table(headers, rows)
+    refs = [[q, info[q].reference] for q in names if relative[q] and info[q].reference]
+    if refs:
+        ctx.doc.table(["quantity", "reference"], refs)
+    reasons: dict[str, list[str]] = {}
+    for q in names:
+        if not relative[q]:
+            reasons.setdefault(info[q].why, []).append(q)
+    for why, qs in reasons.items():
+        ctx.doc.para(f"{', '.join(qs)}: {why}; shown by value only.")
     colour = ctx.colour()
     for q in (q for q in names if relative[q]):
         col = f"q_{q}_rel_error"
@@ -560,34 +676,61 @@ def _modes(ctx: _Ctx) -> None:
     else:
         ctx.note("modes: no finite energy_ratio_min with h in an ok run, no ratio plot")
 
-    if "mode_png" not in ok.columns:
-        return
-    doc.heading("Mode pictures", 3)
-    missing = []
-    for i in order:
-        rel = ok.loc[i, "mode_png"]
-        if not _present(rel) or not str(rel):
-            continue
-        path = ctx.out / str(rel)
-        if path.is_file():
-            ctx.doc.figure(path, f"{keys.loc[i]}, h = {fmt(_num(ok, 'h').loc[i])}: lowest non-rigid mode")
-        else:
-            missing.append(str(rel))
+    pictures, missing = _mode_pictures(ctx, order)
+    if pictures:
+        doc.heading("Mode pictures", 3)
+        doc.para("The lowest non-rigid mode of each scheme and level, as the study drew it from the mode vector "
+                 "(arrows: nodal displacements of the mode; a checkerboard or hourglass pattern is spurious).")
+        for i, path, drawn in pictures:
+            caption = (f"{keys.loc[i]}, h = {fmt(_num(ok, 'h').loc[i])}: lowest non-rigid mode, energy_ratio_min = "
+                       f"{fmt(_num(ok, 'energy_ratio_min').loc[i])}")
+            (ctx.figure if drawn else doc.figure)(path, caption)
     if missing:
         ctx.note(f"mode pictures listed but not found: {', '.join(dict.fromkeys(missing))}")
+    if not pictures:
+        ctx.note("modes: no lowest-mode picture in the run folders (runs/<run_id>/lowest_mode.png) and no mode "
+                 'vector in the records (result.json "lowest_mode" and "nodes"): the report draws none, it does '
+                 "not solve (meshverify modes SCENE --out DIR draws one)")
+
+
+def _mode_pictures(ctx: _Ctx, order: pd.Index) -> tuple[list[tuple[Any, Path, bool]], list[str]]:
+    """[(row, picture, drawn here)] for each ok modes run in ``order`` and the listed pictures not found.
+    A run's picture is its mode_png, else runs/<run_id>/lowest_mode.png, else drawn (``plot_mode``,
+    into figures/) from a record that kept the mode vector ("lowest_mode" and "nodes")."""
+    ok = ctx.ok
+    pictures, missing = [], []
+    for i in order:
+        rel = ok.loc[i, "mode_png"] if "mode_png" in ok.columns else None
+        run_id = str(ok.loc[i, "run_id"]) if "run_id" in ok.columns else ""
+        path: Path | None = None
+        if _present(rel) and str(rel):
+            if (ctx.out / str(rel)).is_file():
+                path = ctx.out / str(rel)
+            else:
+                missing.append(str(rel))
+        if path is None and run_id and (ctx.out / "runs" / run_id / "lowest_mode.png").is_file():
+            path = ctx.out / "runs" / run_id / "lowest_mode.png"
+        if path is not None:
+            pictures.append((i, path, False))
+            continue
+        record = ctx.records.get(run_id) or {}
+        if "lowest_mode" in record and "nodes" in record and "scene" in record:
+            from .modes import plot_mode
+
+            name = re.sub(r"[^A-Za-z0-9_.-]+", "_", run_id)
+            pictures.append((i, plot_mode(record, ctx.figdir / f"mode_{name}.png"), True))
+    return pictures, missing
 
 
 def _failures(ctx: _Ctx) -> None:
     """Section: every run whose status is not "ok", with its error message."""
     doc, df = ctx.doc, ctx.df
-    doc.heading("Failed runs")
     if "status" not in df.columns or df.empty:
-        doc.para("No failed runs." if not df.empty else "No runs.")
         return
     bad = df[df["status"].astype(str) != "ok"]
-    if bad.empty:
-        doc.para("No failed runs.")
+    if bad.empty:  # the summary counts them: 0
         return
+    doc.heading("Failed runs")
     shown = {"run_id", "label", "problem", "method", "status", "error"}
     swept = [c for c in dict.fromkeys(ctx.study.get("swept") or []) if c in df.columns and c not in shown]
     doc.para(f"{len(bad)} of {len(df)} runs did not finish ok (run_id: first 12 characters of runs/<run_id>).")
@@ -597,6 +740,67 @@ def _failures(ctx: _Ctx) -> None:
                      _value(r.get("method")), *[_value(r.get(c)) for c in swept], _value(r.get("status")),
                      _value(r.get("error")) if _present(r.get("error")) else "(no message recorded)"])
     doc.table(["run_id", "label", "problem", "method", *swept, "status", "error"], rows)
+
+
+def _histories(ctx: _Ctx) -> None:
+    """Section (explicit runs): what each run recorded in time (result.json "history": ``t``, the
+    energies and the problem's probes). One figure per probe (tip displacement, rms deviation, ...),
+    one line per run, on a log axis when the probe is positive and spans a decade or more (growth);
+    and the energies of each label's finest run. Absent when no ok run recorded a history."""
+    ok = ctx.ok
+    if ok.empty or "run_id" not in ok.columns:
+        return
+    keys, hs = curve_key(ok), _num(ok, "h")
+    runs: dict[str, list[tuple[float, dict[str, Any]]]] = {}
+    for i in ok.index:
+        history = (ctx.records.get(str(ok.loc[i, "run_id"])) or {}).get("history")
+        if isinstance(history, dict) and len(history.get("t") or []) >= 2:
+            runs.setdefault(str(keys.loc[i]), []).append((float(hs.loc[i]), history))
+    if not runs:
+        return
+    for series in runs.values():  # coarsest first, finest last
+        series.sort(key=lambda r: -r[0] if np.isfinite(r[0]) else 0.0)
+    curves = sorted(runs)
+    probes = list(dict.fromkeys(k for c in curves for _, hist in runs[c] for k in hist
+                                if k not in (*figs.ENERGIES, "t", "dt")))
+    ctx.doc.heading("Time histories")
+    ctx.doc.para('What the explicit runs recorded in time (result.json "history"): each probe against t, one '
+                 "line per run, and the energies of each label's finest run.")
+    colour = ctx.colour()
+    for probe in probes:
+        panels: dict[str, list[tuple[str, np.ndarray, np.ndarray]]] = {}
+        for c in curves:
+            for h, hist in runs[c]:
+                t, y = _series(hist, "t"), _series(hist, probe)
+                if y is not None and t is not None and y.shape == t.shape and np.isfinite(y).any():
+                    panels.setdefault(c, []).append((f"h = {fmt(h)}", t, y))
+        if not panels:
+            continue
+        values = np.concatenate([y[np.isfinite(y)] for runs_ in panels.values() for _, _, y in runs_])
+        if not np.any(values != 0):
+            ctx.note(f"history: probe {probe} is 0 throughout every run, not drawn")
+            continue
+        log = bool(np.all(values > 0) and values.max() >= 10 * values.min())
+        name = re.sub(r"[^A-Za-z0-9_.-]+", "_", probe)
+        path = figs.probe_figure(panels, probe, ctx.figdir / f"history_{name}.png", colour, log=log)
+        one = all(len(v) == 1 for v in panels.values())
+        ctx.figure(path, f"{probe} against t, " + ("one line per run" if one else "one panel per label, one line "
+                                                   "per level (finest solid)")
+                   + (", log axis: exponential growth is a straight line, the growth factor its last value over "
+                      "its first" if log else ""))
+    energies = {c: (f"h = {fmt(runs[c][-1][0])}", runs[c][-1][1]) for c in curves
+                if any(k in runs[c][-1][1] for k in figs.ENERGIES)}
+    if energies:
+        path = figs.energy_figure(energies, ctx.figdir / "history_energies.png")
+        ctx.figure(path, "energies against t at each label's finest run (channels that stay 0 are left out); "
+                         "dashed: the balance H(t) - H(0), whose drift is the integrator's energy error")
+
+
+def _series(history: dict[str, Any], key: str) -> np.ndarray | None:
+    try:
+        return np.asarray(history[key], dtype=float)
+    except (KeyError, TypeError, ValueError):
+        return None
 
 
 def _final_state(ctx: _Ctx) -> None:

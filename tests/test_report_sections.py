@@ -1,0 +1,113 @@
+"""Every shipped report shows only the sections its study has data for (rendered from copies: the
+shipped folders under reports/ are never written; nothing here solves)."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+from pathlib import Path
+
+import pytest
+
+from meshverify.report import render_report
+
+REPORTS = Path(__file__).resolve().parents[1] / "reports"
+SHIPPED = sorted(p.parent.name for p in REPORTS.glob("*/study.json"))
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    """{report name: render_report's answer + "md" (the Markdown) + "dir" (the copy)}."""
+    root = tmp_path_factory.mktemp("reports")
+    out = {}
+    for name in SHIPPED:
+        copy = root / name
+        shutil.copytree(REPORTS / name, copy, ignore=shutil.ignore_patterns("figures", "report.md", "index.html"))
+        res = render_report(copy)
+        out[name] = {**res, "md": res["markdown"].read_text(encoding="utf-8"), "dir": copy}
+    return out
+
+
+def _get(rendered: dict, name: str) -> dict:
+    if name not in rendered:
+        pytest.skip(f"reports/{name} is not shipped in this checkout")
+    return rendered[name]
+
+
+def _references(folder: Path) -> dict[str, set]:
+    """{quantity: the references its run records hold} over runs/*/result.json of the ok runs."""
+    refs: dict[str, set] = {}
+    for path in folder.glob("runs/*/result.json"):
+        record = json.loads(path.read_text(encoding="utf-8"))
+        if record.get("status") != "ok":
+            continue
+        for q, entry in (record.get("quantities") or {}).items():
+            refs.setdefault(q, set()).add(entry.get("reference"))
+    return refs
+
+
+def test_shipped_reports_are_found():
+    assert {"sph_tensile_instability", "zero_energy_modes", "sph_oscillating_plate"} <= set(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_no_heading_without_content(rendered: dict, name: str):
+    md = rendered[name]["md"]
+    assert "could not be rendered" not in md
+    lines = [line for line in md.splitlines() if line.strip()]
+    for k, line in enumerate(lines):
+        if not line.startswith("##"):  # the title "# Study report: ..." opens the Summary
+            continue
+        following = lines[k + 1] if k + 1 < len(lines) else ""
+        assert following and not following.startswith("#"), f"{name}: heading {line!r} is followed by nothing"
+        assert not re.match(r"(No |Nothing )", following), f"{name}: {line!r} only says {following!r}"
+    for path in rendered[name]["figures"]:
+        assert path.is_file() and path.stat().st_size > 1000
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_relative_error_only_against_a_reference(rendered: dict, name: str):
+    md, refs = rendered[name]["md"], _references(rendered[name]["dir"])
+    for q in re.findall(r"\| ([A-Za-z0-9_]+) rel\. error ", md):
+        values = {r for r in refs.get(q, set()) if r is not None}
+        assert values and values != {0.0}, f"{name}: a rel. error column for {q}, whose reference is {refs.get(q)}"
+    for q, values in refs.items():
+        if values <= {None, 0.0}:
+            assert f"{q} rel. error" not in md
+
+
+def test_tensile_instability_shows_the_growth(rendered: dict):
+    res = _get(rendered, "sph_tensile_instability")
+    md = res["md"]
+    names = [p.name for p in res["figures"]]
+    assert "history_rms_deviation.png" in names and "history_energies.png" in names
+    caption = next(line for line in md.splitlines() if "figures/history_rms_deviation.png" in line)
+    assert "log axis" in caption
+    # the growth factor's reference 1 is the same in tension and in compression: no relative error
+    assert "growth_factor rel. error" not in md and "| growth_factor |" in md
+    for absent in ("## Convergence", "Time to reach an error level", "## Cost of accuracy", "## Failed runs",
+                   "| error levels |", "| fitted norms |"):
+        assert absent not in md
+
+
+def test_modes_report_shows_the_lowest_modes(rendered: dict):
+    res = _get(rendered, "zero_energy_modes")
+    md, folder = res["md"], res["dir"]
+    assert "## Convergence" not in md and "Cost" not in md and "| error levels |" not in md
+    pictures = sorted(folder.glob("runs/*/lowest_mode.png"))
+    if pictures:  # the study drew each run's lowest mode into its run folder: the report shows them all
+        assert "### Mode pictures" in md
+        for path in pictures:
+            assert f"](runs/{path.parent.name}/lowest_mode.png)" in md
+    else:  # not recorded (the records keep no mode vector): the report says so and draws nothing
+        assert "no lowest-mode picture in the run folders" in md
+
+
+def test_sph_plate_shows_the_tip_displacement_history(rendered: dict):
+    res = _get(rendered, "sph_oscillating_plate")
+    md = res["md"]
+    assert "history_tip_uy.png" in [p.name for p in res["figures"]]
+    assert "## Time histories" in md and "## Convergence" not in md
+    # the period has a reference over four levels: its error is timed
+    assert "### Time to reach an error level" in md and "| sph-tl | period |" in md
