@@ -276,3 +276,18 @@ def test_a_stated_asymptotic_range_judges_the_rate_there_and_says_why_above():
     assert (row["result"], row["reason"]) == ("pre-asymptotic", "why")
     bad = df.assign(err_h1=[0.1, 0.1, 0.08, 0.07])  # a FAIL inside the stated range (0.19) stays FAIL
     assert rates_table(bad, ["h1"], {"m": {"h1": 1.0}}, 0.2, stated).iloc[0]["result"] == "FAIL"
+
+
+def test_richardson_recovers_order_and_limit_and_refuses_oscillation():
+    import math
+
+    from meshverify.report.render import richardson
+
+    h = [0.4, 0.2, 0.1]
+    p, q_inf = richardson(h, [1 + 3 * x**1.5 for x in h])
+    assert p == pytest.approx(1.5, rel=1e-12) and q_inf == pytest.approx(1.0, rel=1e-12)
+    # the issue-14 FEM figures (5x50 / 10x100 / 20x200): R_f 7.226 / 7.318 / 7.353 mm -> order 1.4, about 7.37
+    p, q_inf = richardson([0.64, 0.32, 0.16], [7.226, 7.318, 7.353])
+    assert p == pytest.approx(1.394, abs=1e-3) and q_inf == pytest.approx(7.3745, abs=1e-3)
+    assert all(math.isnan(v) for v in richardson(h, [1.0, 0.9, 0.95]))  # oscillating
+    assert all(math.isnan(v) for v in richardson([0.4, 0.3, 0.1], [1.0, 0.9, 0.85]))  # not a constant ratio

@@ -297,9 +297,10 @@ def _run_explicit_case(case: dict) -> dict:
         return row
     dyn = record.get("dynamics") or {}
     t = record["timings"]
-    # the time stepping alone: the dynamics effect's seconds (its plasticity and contact terms are
-    # timed apart and added back), so setup (shape functions, operators) is reported separately
-    stepping = sum(t.get(k, 0.0) for k in ("dynamics", "plasticity", "contact"))
+    # the time stepping alone: the "solve" phase, which every explicit method spends in the integrator
+    # (its effect timings split it differently: SPH's dynamics includes its plasticity and contact
+    # terms, RKPM's and FEM's do not), so setup (shape functions, operators) is reported separately
+    stepping = t.get("solve", 0.0)
     row.update(steps=int(dyn.get("steps", 0)), stepping_s=stepping, total_s=t["total"],
                setup_s=t["total"] - stepping)
     row["node_steps_per_s"] = row["n_nodes"] * row["steps"] / stepping if stepping > 0 else None
@@ -334,6 +335,6 @@ def format_explicit_bench(rows: list[dict]) -> str:
         lines.append(f"{r['label']:15s} {r['n_nodes']:7d} {r['steps']:6d} {r['setup_s']:8.2f} {r['stepping_s']:8.2f} "
                      f"{r['node_steps_per_s']:12.3g} {r.get('vs_scni', float('nan')):7.2f} {r['max_rss_mb']:6.0f}")
     lines.append("Taylor bar (axisymmetric; SPH-TL in plane strain), first t_end of the impact; node-steps/s = nodes x "
-                 "steps / seconds of time stepping (dynamics with its plasticity and contact terms); x SCNI: against "
-                 "explicit RKPM SCNI at the same size in this run")
+                 "steps / seconds of time stepping (the solve phase: the integrator with its plasticity and contact "
+                 "terms); x SCNI: against explicit RKPM SCNI at the same size in this run")
     return "\n".join(lines)

@@ -26,7 +26,7 @@ from __future__ import annotations
 import json
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -133,7 +133,7 @@ def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> d
 
     kind = study.get("kind") or _infer_kind(df)
     sections: dict[str, list[Callable[[_Ctx], None]]] = {
-        "run": [_convergence, _cost, _quantities, _histories, _final_state],
+        "run": [_convergence, _cost, _quantities, _richardson, _histories, _final_state],
         "patch": [_patch],
         "modes": [_modes],
     }
@@ -569,6 +569,57 @@ def _quantities(ctx: _Ctx) -> None:
             timed = {k: v for k, v in timed.items() if k in curves}
             path = figs.cost_figure(timed, q, ctx.figdir / f"cost_{q}.png", colour, xlabel=f"{tc} [s]")
             ctx.figure(path, f"relative error of {q} against {tc}; ringed points form the Pareto front")
+
+
+def richardson(h: Sequence[float], q: Sequence[float]) -> tuple[float, float]:
+    """Observed order p and extrapolated value q_inf from the three finest levels of a quantity
+    (h1 > h2 > h3 with a constant ratio r = h1/h2 = h2/h3; Roache 1998, sec. 5.4):
+
+        p = ln(|q1 - q2| / |q2 - q3|) / ln r,     q_inf = q3 + (q3 - q2) / (r^p - 1)
+
+    Returns (nan, nan) when the levels are not in constant ratio (within 1 %), the differences do
+    not shrink monotonically (oscillating or stagnant convergence) or a difference is zero."""
+    h, q = np.asarray(h, float), np.asarray(q, float)
+    if len(h) < 3 or not np.all(np.isfinite(q[-3:])):
+        return math.nan, math.nan
+    (h1, h2, h3), (q1, q2, q3) = h[-3:], q[-3:]
+    r = h1 / h2
+    if not (r > 1.0 and abs(h2 / h3 / r - 1.0) < 0.01):
+        return math.nan, math.nan
+    d12, d23 = q1 - q2, q2 - q3
+    if d12 == 0.0 or d23 == 0.0 or np.sign(d12) != np.sign(d23) or abs(d23) >= abs(d12):
+        return math.nan, math.nan
+    p = math.log(abs(d12) / abs(d23)) / math.log(r)
+    return p, q3 + (q3 - q2) / (r**p - 1.0)
+
+
+def _richardson(ctx: _Ctx) -> None:
+    """Section: each quantity's values under refinement with its observed order and Richardson
+    extrapolation (``richardson``), per label with at least three levels in constant ratio."""
+    info = _quantity_info(ctx)
+    if not info or ctx.ok.empty:
+        return
+    ok = ctx.ok.assign(_k=curve_key(ctx.ok))
+    rows = []
+    for q in info:
+        col = f"q_{q}_value"
+        if col not in ok:
+            continue
+        for key, g in ok.groupby("_k", sort=True):
+            g = g.sort_values("h", ascending=False)
+            vals = _num(g, col)
+            if vals.notna().sum() < 3:
+                continue
+            p, q_inf = richardson(g["h"].to_numpy(float), vals.to_numpy(float))
+            rows.append([q, key, " / ".join(f"{v:.5g}" for v in vals), f"{p:.2f}" if math.isfinite(p) else "-",
+                         f"{q_inf:.5g}" if math.isfinite(q_inf) else "- (no monotone convergence)"])
+    if not rows:
+        return
+    ctx.doc.heading("Observed order and extrapolated values")
+    ctx.doc.para("Each quantity from the coarsest to the finest level, the order p observed on the three finest "
+                 "and the Richardson extrapolation q3 + (q3 - q2) / (r^p - 1) (Roache 1998); '-' where the "
+                 "differences do not shrink monotonically.")
+    ctx.doc.table(["quantity", "label", "values (coarse to fine)", "observed order", "extrapolated"], rows)
 
 
 def _case_name(r: pd.Series) -> str:
