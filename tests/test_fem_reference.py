@@ -515,6 +515,7 @@ def test_kirsch_hoop_stress():
     assert abs(s_exact[0, 0] - 3 * pr.sigma0) < 1e-12
 
 
+@pytest.mark.slow
 def test_cooks_membrane_against_published_and_extrapolated_reference():
     """P2 and Q2 on a fine grid: within 0.5 % of the published 23.96 and of fem_reference's own
     extrapolated reference (which the problem module quotes); a short refinement sequence

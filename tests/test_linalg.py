@@ -20,6 +20,7 @@ from meshverify.run import run_scene
     ("plate_with_hole", {"name": "rkpm", "integration": "scni"}, 0.25, "COLAMD"),
     ("timoshenko_beam", {"name": "rkpm", "integration": "scni"}, 0.5, "MMD_AT_PLUS_A"),
 ])
+@pytest.mark.slow
 def test_the_ordering_follows_the_stencil(monkeypatch, problem, method, spacing, ordering):
     seen = []
     real = spla.splu

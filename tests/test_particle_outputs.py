@@ -46,6 +46,7 @@ def test_sph_bench_command_reports_particle_steps(cli, tmp_path):
     assert row["particle_steps_per_s"] > 0 and "particle-steps" not in out.splitlines()[0]
 
 
+@pytest.mark.slow
 def test_explicit_bench_reports_node_steps_for_every_method(cli, tmp_path):
     """`meshverify bench --suite explicit` (issue 14): node-steps per second of explicit RKPM, the FEM
     reference and SPH-TL on the Taylor bar in one run; each row's rate is its own nodes x steps over

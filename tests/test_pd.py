@@ -139,6 +139,7 @@ def _plate_errors(model: str, nu: float, spacings) -> tuple[list[float], float]:
     return errors, rate
 
 
+@pytest.mark.slow
 def test_plate_tension_bond_based_converges_to_fem():
     errors, rate = _plate_errors("bond", NU_BOND, [1 / 25, 1 / 50, 1 / 100])
     assert errors[0] > errors[1] > errors[2]
@@ -146,6 +147,7 @@ def test_plate_tension_bond_based_converges_to_fem():
     assert 0.3 < rate < 0.6  # measured 0.42
 
 
+@pytest.mark.slow
 def test_plate_tension_bond_based_below_two_percent_at_dx_1_200():
     # the issue's bound at the finest level: measured 1.74 % at dx = 1/200 (independent: 1.22 %),
     # about 25 s of it the sparse LU of 80,000 unknowns (SuperLU)
@@ -153,6 +155,7 @@ def test_plate_tension_bond_based_below_two_percent_at_dx_1_200():
     assert errors[0] < 0.02
 
 
+@pytest.mark.slow
 def test_plate_tension_lps_converges_to_fem():
     errors, rate = _plate_errors("lps", 0.3, [1 / 25, 1 / 50])
     assert errors[0] > errors[1]
@@ -180,6 +183,7 @@ def _stable_step(model: str, nu: float, h: float) -> float:
     return ExplicitPD(system).critical_dt()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model,nu", [("bond", NU_BOND), ("lps", 0.3)])
 def test_energy_drift_over_ten_thousand_steps(model, nu):
     """Suddenly applied traction on the plate, velocity Verlet at 0.8 of the stable step."""
@@ -219,6 +223,7 @@ def centre_crack() -> dict:
     return run(scene)
 
 
+@pytest.mark.slow
 def test_centre_crack_breaks_and_fails_at_griffith(centre_crack):
     q = centre_crack["quantities"]
     sigma_c = np.sqrt(1e-5 / (np.pi * 0.2)) / width_factor(0.2, 1.0)

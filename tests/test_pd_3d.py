@@ -101,6 +101,7 @@ def test_3d_kernels_match_the_linearised_stiffness(model, nu):
 
 @pytest.mark.parametrize("model,nu,finest", [("bond", 0.25, 0.0595), ("lps", 0.25, 0.1689),
                                              ("lps", 0.3, 0.1740)])
+@pytest.mark.slow
 def test_block_error_decreases_under_refinement(model, nu, finest):
     errors = [block_error(model, nu, dx) for dx in (1 / 8, 1 / 12, 1 / 16)]
     assert errors[0] > errors[1] > errors[2]
@@ -148,6 +149,7 @@ def _explicit_3d(**dynamics) -> dict:
     return run_scene(scene_from_dict(scene))
 
 
+@pytest.mark.slow
 def test_3d_explicit_energy_over_ten_thousand_steps_and_the_stability_monitor():
     # bond-based, dx = 1/16, suddenly loaded block; measured drift 1.83e-3 over 10,000 steps at 0.8 dt_crit
     ok = _explicit_3d(cfl=0.8, t_end=200.0)

@@ -36,6 +36,7 @@ def kalthoff() -> dict:
     return record
 
 
+@pytest.mark.slow
 def test_kalthoff_crack_angle_near_the_experiment(kalthoff):
     q = kalthoff["quantities"]
     assert q["crack_angle"]["reference"] == 70.0

@@ -132,6 +132,7 @@ def test_cost_and_phase_tables(run_dir: Path):
     assert phases.loc["a", "total"] == pytest.approx(t_a)
 
 
+@pytest.mark.slow
 def test_render_run_report(run_dir: Path, rendered: dict):
     res = rendered
     md = res["markdown"].read_text()

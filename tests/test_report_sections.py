@@ -51,6 +51,7 @@ def test_shipped_reports_are_found():
     assert {"sph_tensile_instability", "zero_energy_modes", "sph_oscillating_plate"} <= set(SHIPPED)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_no_heading_without_content(rendered: dict, name: str):
     md = rendered[name]["md"]

@@ -65,6 +65,7 @@ def mode_results():
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integration", ["dni", "scni", "gauss"])
 def test_only_rigid_zero_modes_on_a_free_square(mode_results, integration):
     for n in (11, 21, 41):
@@ -117,12 +118,14 @@ def _slopes(hs, errors):
 POISSON_H = [0.1, 0.05, 0.025, 0.0125]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integration,options", [("scni", {}), ("gauss", {"order": 4}), ("mscni", {})])
 def test_linear_basis_rates_on_perturbed_nodes_poisson(integration, options):
     l2, h1 = _slopes(POISSON_H, _errors("poisson_nonsym", POISSON_H, integration, **options))
     assert l2 == pytest.approx(2.0, abs=0.2) and h1 == pytest.approx(1.0, abs=0.2)
 
 
+@pytest.mark.slow
 def test_dni_loses_convergence_on_perturbed_nodes():
     dni = _errors("poisson_nonsym", POISSON_H, "dni")
     scni = _errors("poisson_nonsym", POISSON_H, "scni")
@@ -132,6 +135,7 @@ def test_dni_loses_convergence_on_perturbed_nodes():
     assert dni[-1, 0] > 50 * scni[-1, 0] and dni[-1, 1] > 10 * scni[-1, 1]
 
 
+@pytest.mark.slow
 def test_linear_basis_rates_timoshenko():
     hs = [2.0, 1.0, 0.5, 0.25]
     l2, h1 = _slopes(hs, _errors("timoshenko_beam", hs, "scni"))
@@ -141,6 +145,7 @@ def test_linear_basis_rates_timoshenko():
     assert l2 == pytest.approx(2.0, abs=0.2) and h1 == pytest.approx(1.0, abs=0.2)
 
 
+@pytest.mark.slow
 def test_quadratic_basis_rates_with_gauss():
     hs = [4.0, 2.0, 1.0, 0.5]
     l2, h1 = _slopes(hs, _errors("timoshenko_beam", hs, "gauss", basis=2, order=5))
@@ -150,6 +155,7 @@ def test_quadratic_basis_rates_with_gauss():
     assert l2 == pytest.approx(3.0, abs=0.3) and h1 == pytest.approx(2.0, abs=0.3)
 
 
+@pytest.mark.slow
 def test_kirsch_hoop_stress_and_timoshenko_tip_with_scni():
     kirsch = run_scene(scene_from_dict({
         "problem": {"name": "plate_with_hole"}, "nodes": {"kind": "grid", "spacing": 0.25},
@@ -161,6 +167,7 @@ def test_kirsch_hoop_stress_and_timoshenko_tip_with_scni():
     assert beam["quantities"]["tip_deflection"]["rel_error"] < 0.01
 
 
+@pytest.mark.slow
 def test_mscni_stability_ratio_stays_bounded():
     from meshverify.modes import analyse_modes
 

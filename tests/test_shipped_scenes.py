@@ -58,6 +58,7 @@ def test_scene_validates_and_says_what_it_shows(path):
 
 @pytest.mark.parametrize("name", ["fem/timoshenko_beam", "fem/cooks_membrane", "fem/plate_with_hole",
                                   "fem/patch_linear", "rkpm/patch_linear", "rkpm/timoshenko_beam"])
+@pytest.mark.slow
 def test_quick_scene_meets_its_reference(name):
     record = run_scene(load_scene(ROOT / "scenes" / f"{name}.toml"))
     assert record["status"] == "ok"

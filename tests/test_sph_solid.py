@@ -60,6 +60,7 @@ def plate_runs() -> dict[int, dict]:
     return {k: run_scene(scene_from_dict(_plate(k))) for k in (5, 10, 20)}
 
 
+@pytest.mark.slow
 def test_oscillating_plate_period_converges_to_the_fem_modal_period(fem_period, plate_runs):
     # total-Lagrangian, corrected gradients, plane strain in both. Measured: +21.9 %, +6.2 %, +2.1 %
     # at 5, 10, 20 particles through the thickness (an independent implementation: +22, +6.2, +2.1 %).

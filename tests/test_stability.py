@@ -144,6 +144,7 @@ def test_a_method_ignoring_the_time_step_limit_is_fail(tmp_path, broken_methods)
 
 # ---- near-incompressibility: locking factors on plane-strain Cook's ----------------------------
 
+@pytest.mark.slow
 def test_locking_factor_p1_above_10_and_q2_locks_far_less_on_plane_strain_cooks(tmp_path):
     """u_y(48, 52) at nu = 0.4999 against 0.3, h = 4 (the suite's h), reference FEM Q2
     extrapolated from h = 4, 2, 1 per nu (the full suite checks it against P2). Theory: P1
@@ -167,6 +168,7 @@ def test_locking_factor_p1_above_10_and_q2_locks_far_less_on_plane_strain_cooks(
 
 # ---- small supports: the diagnosis and its suggestion -----------------------------------------
 
+@pytest.mark.slow
 def test_support_105_quadratic_at_a_corner_is_diagnosed_with_a_suggested_support(tmp_path):
     runs = [r for r in sup.expand((1.05,), True) if r.label == "rkpm-scni-q"]
     outcomes = execute(runs, tmp_path)
@@ -176,6 +178,7 @@ def test_support_105_quadratic_at_a_corner_is_diagnosed_with_a_suggested_support
     assert sup.suggested_support(test) is not None and sup.suggested_support(test) > 1.05
 
 
+@pytest.mark.slow
 def test_the_suggested_support_then_passes(tmp_path):
     runs = [r for r in sup.expand((1.05,), True) if r.label == "rkpm-scni-q"]
     outcomes = execute(runs, tmp_path)
@@ -199,6 +202,7 @@ def test_scale_invariance_to_1e8_for_fem_and_rkpm(tmp_path, label):
 
 # ---- the Taylor bar on perturbed nodes (issue 14: where DNI is not smooth) ---------------------
 
+@pytest.mark.slow
 def test_dni_taylor_bar_degrades_on_perturbed_nodes_where_scni_and_mscni_hold(tmp_path):
     """Measured (5 x 50, jitter 0.3, seed 1): DNI L_f -2.00 % and R_f -3.76 % against its own grid run,
     spurious-mode indicator 0.0408 against 0.0188 on the grid; SCNI -0.08 % / +0.04 %, indicator 0.023;

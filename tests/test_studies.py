@@ -90,6 +90,7 @@ def test_cache_resume_and_force(local_run):
     assert run_study(study, out, force=True, progress=False)["ran"] == 6
 
 
+@pytest.mark.slow
 def test_parallel_processes_and_dask_local_cluster_give_the_same_table(local_run, tmp_path):
     _, local = local_run
     cols = ["run_id", "label", "status", "n_dof", "err_l2", "err_h1"]

@@ -40,6 +40,7 @@ def record(tmp_path_factory):
     return _run(tmp_path_factory)
 
 
+@pytest.mark.slow
 def test_shipped_scene_matches_the_independent_fem_on_the_same_mesh(record):
     assert record["status"] == "ok", record.get("error")
     q = record["quantities"]

@@ -31,6 +31,7 @@ def run(integration: str, jitter: float = 0.0, **opts):
     return _RUNS[key]
 
 
+@pytest.mark.slow
 def test_scni_final_shape_and_energy():
     """SCNI, 5 x 50: measured L_f 21.486 mm (+0.12 % of 21.46), R_f 7.331 mm (-0.5 % of 7.37; the
     FEM reference itself has 7.226 at 5 x 50), block eps_p 2.91 (FEM 3.25 at this level; the value
@@ -48,6 +49,7 @@ def test_scni_final_shape_and_energy():
     assert r["trajectory"].energy_drift < 0.01
 
 
+@pytest.mark.slow
 def test_dni_final_shape():
     """DNI, 5 x 50 regular grid: measured L_f 21.519 mm (+0.3 %), R_f 7.304 mm (-0.9 %)."""
     r = run("dni")
@@ -55,6 +57,7 @@ def test_dni_final_shape():
     assert abs(r["R_f"] / R_REF - 1) < 0.03
 
 
+@pytest.mark.slow
 def test_mscni_final_shape_and_indicator():
     """MSCNI with the scene's alpha = 0.01, 5 x 50: measured L_f 21.550 mm (+0.4 %), R_f 7.026 mm
     (-4.7 % of 7.37; 10 x 100: 21.488 / 7.247 mm, +0.1 % / -1.7 %: converging to within the issue's
@@ -69,6 +72,7 @@ def test_mscni_final_shape_and_indicator():
     assert abs((e["kinetic"] + e["work"] + e["contact_loss"]) / r["energy0"] - 1) < 0.01
 
 
+@pytest.mark.slow
 def test_spurious_mode_indicator_dni_against_scni():
     """Spurious-mode indicator ||d - S d|| / ||d|| (S: the RK functions at the nodes).
 
@@ -106,6 +110,7 @@ def _scene_run(path: str, drop: tuple[str, ...] = (), t_end: float | None = None
     return run_scene(scene_from_dict(data, source=path))
 
 
+@pytest.mark.slow
 def test_scene_scni_quantities():
     """scenes/taylor_bar/rkpm_scni.toml (6 x 52 nodes): measured final_length 21.486 mm (+0.12 % of
     21.46), mushroom_radius 7.333 mm (-0.5 % of 7.37), energy balance 3.3e-5 of E0; the plasticity and
@@ -160,6 +165,7 @@ def plane_strain():
     return out
 
 
+@pytest.mark.slow
 def test_plane_strain_scni_holds_the_symmetry_line(plane_strain):
     """Every method solves the same half plate x in [0, R0] of a plate 2 R0 wide (u_x = 0 on x = 0:
     FEM u_x, SPH mirror particles, RKPM d_x). Without RKPM's line the half plate was a free plate of
