@@ -30,8 +30,8 @@ def rendered(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
 
 
 def _get(rendered: dict, name: str) -> dict:
-    if name not in rendered:
-        pytest.skip(f"reports/{name} is not shipped in this checkout")
+    # every study has its shipped report (tests/test_shipped_reports.py), so a missing one is a failure
+    assert name in rendered, f"reports/{name} is not shipped in this checkout (run its study)"
     return rendered[name]
 
 
