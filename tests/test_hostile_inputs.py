@@ -138,3 +138,111 @@ def test_a_non_finite_list_entry_is_an_input_error():
         scene_from_dict({"problem": {"name": "cooks_membrane"}, "method": {"name": "fem"},
                          "nodes": {"kind": "grid", "spacing": 10.0},
                          "effects": {"gravity": {"g": [float("nan"), 0.0]}}})
+
+
+# ---- study files and studies that survive faults (issue 15, items 6 and 8) ---------------------
+
+_STUDY = """name = "t"
+kind = "run"
+{top}
+[base]
+problem = {{ name = "poisson_sine" }}
+nodes = {{ spacing = 0.25 }}
+[sweep]
+methods = [{{ name = "fem", element = "P1" }}]
+product = {{ "nodes.spacing" = {spacings} }}
+{tail}
+"""
+
+
+@pytest.mark.parametrize(("top", "spacings", "tail", "flags", "message"), [
+    ("", "[0.25, 0.125]", '[expected_rates]\n"fem-P1" = 2.0',
+     [], "error: expected_rates.fem-P1 = 2.0 is not a table; allowed: a table norm -> rate, e.g. { l2 = 2.0 }"),
+    ("", "[0.25, 0.125]", '[expected_rates]\n"fem-P1" = { linf = 2.0 }', [], "expected_rates.fem-P1.linf = 2.0 is not a norm"),
+    ("", "[0.25, 0.125]", '[quick]\n"nodes.spacing" = 0.5', ["--quick"],
+     "error: quick.nodes.spacing = 0.5 is not a non-empty list; allowed: a non-empty list of values"),
+    ("", "[0.25, 0.125]", '[quick]\n"nodes.spacing" = "0.5"', [], "quick.nodes.spacing = '0.5' is not a non-empty list"),
+    ("", "[[0.1, 0.2]]", "", [],
+     "error: run 0 (fem-P1, {'nodes.spacing': [0.1, 0.2]}): nodes.spacing = [0.1, 0.2] is not a number; allowed: a number"),
+    ('norms = ["linf"]', "[0.25]", "", [], "norms = ['linf'] names 'linf', which is not a norm"),
+    ("error_levels = [0.1, -1]", "[0.25]", "", [], "error_levels = [0.1, -1.0] has -1.0, which is not > 0"),
+    ("", "[0.25]", "", ["--scheduler", "not a url"], "--scheduler = 'not a url' is not a scheduler address"),
+    ("", "[0.25]", "", ["--scheduler", "tcp://127.0.0.1:1"], "--scheduler 'tcp://127.0.0.1:1': nothing listens there"),
+])
+def test_study_file_errors_are_caught_before_any_run(tmp_path, cli, top, spacings, tail, flags, message):
+    path = tmp_path / "s.toml"
+    path.write_text(_STUDY.format(top=top, spacings=spacings, tail=tail))
+    out = tmp_path / "out"
+    code, _, err = cli("study", path, "--out", out, "--no-progress", *flags)
+    assert code == 2 and message in err and "Traceback" not in err, err
+    assert not out.exists()  # nothing written
+
+
+@pytest.mark.parametrize("content", ["[]", '{"version": "0.1.0", "status": "ok"}', "{not json", ""])
+def test_a_damaged_or_foreign_cached_record_is_recomputed(tmp_path, cli, content):
+    path = tmp_path / "s.toml"
+    path.write_text(_STUDY.format(top="", spacings="[0.25]", tail=""))
+    out = tmp_path / "out"
+    assert cli("study", path, "--out", out, "--no-progress", "--no-report")[0] == 0
+    (record,) = out.glob("runs/*/result.json")
+    record.write_text(content)
+    code, stdout, _ = cli("study", path, "--out", out, "--no-progress", "--no-report")
+    assert code == 0 and "ran 1, cached 0, failed 0" in stdout
+    assert json.loads(record.read_text())["status"] == "ok"
+
+
+def test_a_failed_run_is_counted_on_a_rerun_without_retry(tmp_path, cli):
+    path = tmp_path / "s.toml"
+    path.write_text(_STUDY.format(top="", spacings="[0.25]", tail=""))
+    out = tmp_path / "out"
+    cli("study", path, "--out", out, "--no-progress", "--no-report")
+    (record,) = out.glob("runs/*/result.json")
+    data = json.loads(record.read_text())
+    record.write_text(json.dumps({**data, "status": "failed", "error": "SolveError: made up"}))
+    code, stdout, err = cli("study", path, "--out", out, "--no-progress", "--no-report", "--no-retry-failed")
+    assert "ran 0, cached 1, failed 1" in stdout and "SolveError: made up" in err
+
+
+@pytest.mark.slow
+def test_killing_one_worker_fails_its_run_and_the_study_goes_on(tmp_path):
+    """kill -9 of the worker of one run (what the out-of-memory killer does) in a 2-worker study:
+    that run is failed with the signal, every other run is done, parquet and report are written."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    import pandas as pd
+
+    study = tmp_path / "k.toml"
+    study.write_text("""name = "k"
+kind = "run"
+norms = []
+error_levels = []
+[base]
+problem = { name = "taylor_bar" }
+nodes = { kind = "grid", spacing = 0.64e-3 }
+method = { name = "fem", element = "Q1" }
+effects = { dynamics = { cfl = 0.9 }, plasticity = { yield_stress = 0.4e9, hardening = 0.1e9 }, contact = { point = [0.0, 0.0], normal = [0.0, 1.0] } }
+outputs = { norms = [], vtu = false }
+[sweep]
+product = { "effects.dynamics.t_end" = [20e-6, 25e-6, 30e-6, 35e-6] }
+""")
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "meshverify", "study", str(study), "--out", str(out), "--jobs", "2",
+                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    marker, deadline = None, time.monotonic() + 120
+    while marker is None and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+        marker = next(iter(out.glob("runs/*/.worker")), None)
+    assert marker is not None, "no run started"
+    killed = marker.parent.name
+    os.kill(int(marker.read_text()), signal.SIGKILL)
+    stdout, stderr = proc.communicate(timeout=600)
+    assert proc.returncode == 0 and "Traceback" not in stderr, stderr
+    table = pd.read_parquet(out / "results.parquet").set_index("run_id")
+    assert table.loc[killed, "status"] == "failed"
+    assert "was killed by signal 9 (SIGKILL)" in table.loc[killed, "error"]
+    assert (table.drop(index=killed)["status"] == "ok").all() and len(table) == 4
+    assert (out / "report.md").is_file() and not list(out.glob("runs/*/.worker"))

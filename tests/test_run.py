@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import meshio
 import numpy as np
@@ -91,3 +92,28 @@ def test_two_clocks_split_the_run_and_add_up_to_its_total():
     assert 0 <= rest < 0.05 * total + 0.05
     # the verification is timed apart: the post phase is in t_verify, not in t_solution
     assert cost["t_verify"] >= record["timings"]["post"] - 1e-9 - cost["t_compile"]
+
+
+@pytest.mark.skipif(not Path("/proc/self/clear_refs").exists(), reason="the per-run peak needs Linux's clear_refs")
+def test_peak_memory_is_the_runs_own_not_the_processes():
+    """The peak of a run is reset at its start: an earlier 400 MB peak of the process does not show,
+    the run's own 160 MB array does (issue 14: memory per run)."""
+    from meshverify.run import _PeakMemory
+
+    big = np.ones(50_000_000)  # 400 MB, touched
+    del big
+    memory = _PeakMemory()
+    own = np.ones(20_000_000)  # 160 MB
+    del own
+    m = memory.megabytes()
+    added = m["peak_rss_mb"] - m["rss_start_mb"]
+    assert m["peak_rss_scope"] == "run" and 150 < added < 300, m
+
+
+def test_a_run_records_its_peak_memory():
+    from meshverify.loader import scene_from_dict
+    from meshverify.run import run_scene
+
+    cost = run_scene(scene_from_dict({"problem": {"name": "poisson_sine"}, "method": {"name": "fem"},
+                                      "nodes": {"spacing": 0.1}, "outputs": {"vtu": False}}))["cost"]
+    assert 0 < cost["rss_start_mb"] <= cost["peak_rss_mb"] < 4096

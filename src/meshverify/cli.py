@@ -317,6 +317,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
                         retry_failed=not args.no_retry_failed)
     print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
           f"wrote {args.out}/results.parquet")
+    failed_runs = [f"failed run   {r['label']} {r['run_id']}: {r['error']}"
+                   for _, r in summary["table"].iterrows() if r["status"] != "ok"]
+    for line in failed_runs[:20]:  # why, one line each (the rest are in results.parquet)
+        print(line, file=sys.stderr)
+    if len(failed_runs) > 20:
+        print(f"... and {len(failed_runs) - 20} more failed runs (status and error in results.parquet)", file=sys.stderr)
     rates: list = []
     if study.kind == "run":
         from .report.analysis import rates_table
@@ -347,12 +353,11 @@ def _cmd_study(args: argparse.Namespace) -> int:
         write_junit(args.junit, study.name, cases)
     code = 0
     if args.strict:
-        failures = [f"failed run   {r['label']} {r['run_id']}: {r['error']}"
-                    for _, r in summary["table"].iterrows() if r["status"] != "ok"]
+        failures = list(failed_runs)
         if study.kind == "run" and len(rates):
             failures += [f"rate FAIL    {r['curve']} {r['norm']}: judged on {r['range']}, fitted {_judged(r):.2f}, "
                          f"expected {r['expected']:.2f}" for _, r in rates.iterrows() if r["result"] == "FAIL"]
-        for line in failures:
+        for line in failures[len(failed_runs):]:  # the failed runs are printed above
             print(line, file=sys.stderr)
         code = 1 if failures else 0
     if not args.no_report:

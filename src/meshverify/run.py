@@ -156,6 +156,7 @@ def run_scene_with_solution(scene: Scene, out: str | Path | None = None) -> tupl
     solution: Solution | None = None
     visual = None
     clock = _Clocks()
+    memory = _PeakMemory()
     try:
         with clock("solution"):
             solution = solve(ctx, method)
@@ -176,7 +177,7 @@ def run_scene_with_solution(scene: Scene, out: str | Path | None = None) -> tupl
     finally:
         clock.close()
     record["timings"] = {**ctx.timings, **ctx.effects_ran, "total": time.perf_counter() - t_start}
-    record["cost"] = clock.seconds()
+    record["cost"] = {**clock.seconds(), **memory.megabytes()}
     record["effects"] = sorted(ctx.effects_ran)
     record["effect_timings"] = dict(ctx.effects_ran)
     record["environment"] = {"python": platform.python_version(), "machine": platform.machine(),
@@ -221,6 +222,47 @@ class _Clocks:
         return {"t_solution": self._wall["solution"] - self._compiled["solution"],
                 "t_verify": self._wall["verify"] - self._compiled["verify"],
                 "t_compile": sum(self._compiled.values())}
+
+
+class _PeakMemory:
+    """Peak resident memory of the run (issue 14: memory is a cost): ``peak_rss_mb`` is the largest
+    resident set of this process while the run was in it, ``rss_start_mb`` the resident set when it
+    began (interpreter, imports, earlier runs' caches), so the run itself added at most their
+    difference. On Linux the kernel's high-water mark VmHWM is reset to the current RSS at the start
+    (``echo 5 > /proc/self/clear_refs``) and read at the end; where that is not possible the peak is
+    the process's lifetime ``ru_maxrss`` and ``peak_rss_scope`` says "process" instead of "run"."""
+
+    def __init__(self) -> None:
+        self.scope = "run"
+        try:
+            Path("/proc/self/clear_refs").write_text("5")
+        except OSError:
+            self.scope = "process"
+        self.start = self._status("VmRSS")
+
+    @staticmethod
+    def _status(field: str) -> float:
+        try:
+            for line in Path("/proc/self/status").read_text().splitlines():
+                if line.startswith(field + ":"):
+                    return float(line.split()[1]) / 1024.0  # kB -> MB
+        except (OSError, ValueError, IndexError):
+            pass
+        return math.nan
+
+    def megabytes(self) -> dict[str, Any]:
+        peak = self._status("VmHWM") if self.scope == "run" else math.nan
+        if not math.isfinite(peak):
+            import sys
+
+            try:
+                import resource
+            except ImportError:  # Windows: no peak is known
+                return {"peak_rss_mb": math.nan, "rss_start_mb": self.start, "peak_rss_scope": "unknown"}
+            unit = 1024.0 * 1024.0 if sys.platform == "darwin" else 1024.0  # ru_maxrss: bytes on macOS, kB else
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / unit
+            self.scope = "process"
+        return {"peak_rss_mb": peak, "rss_start_mb": self.start, "peak_rss_scope": self.scope}
 
 
 def _new_record(scene: Scene, problem, method: Method, ctx: RunContext) -> dict[str, Any]:

@@ -35,6 +35,7 @@ import copy
 import hashlib
 import itertools
 import json
+import math
 import os
 import platform
 import sys
@@ -115,7 +116,9 @@ def _set_dotted(d: dict[str, Any], dotted: str, value: Any) -> None:
     t[last] = copy.deepcopy(value)
 
 
-def _lists(table: Any, key: str) -> dict[str, list]:
+def _lists(table: Any, key: str, methods_ok: bool = False) -> dict[str, list]:
+    """A [sweep.product] / [sweep.zip] / [quick] table: dotted keys -> non-empty lists of values (a
+    bare value or a string is refused, not iterated per character)."""
     if table is None:
         return {}
     if not isinstance(table, dict):
@@ -123,7 +126,28 @@ def _lists(table: Any, key: str) -> dict[str, list]:
     for k, v in table.items():
         if not isinstance(v, list) or not v:
             raise SceneError(f"{key}.{k}", v, "a non-empty list of values", "is not a non-empty list")
+        if methods_ok and k == "methods" and not all(isinstance(m, dict) for m in v):
+            raise SceneError(f"{key}.{k}", v, "a list of [method] tables", "is not a list of tables")
     return dict(table)
+
+
+def _expected_rates(table: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """Validate [expected_rates]: label -> {norm: finite rate}."""
+    from .scene import NORMS
+
+    out: dict[str, dict[str, float]] = {}
+    for label, per_norm in table.items():
+        if not isinstance(per_norm, dict):
+            raise SceneError(f"expected_rates.{label}", per_norm, "a table norm -> rate, e.g. { l2 = 2.0 }",
+                             "is not a table")
+        out[label] = {}
+        for norm, rate in per_norm.items():
+            if norm not in NORMS:
+                raise SceneError(f"expected_rates.{label}.{norm}", rate, NORMS, "is not a norm")
+            if isinstance(rate, bool) or not isinstance(rate, int | float) or not math.isfinite(rate):
+                raise SceneError(f"expected_rates.{label}.{norm}", rate, "a finite number", "is not a number")
+            out[label][norm] = float(rate)
+    return out
 
 
 STUDY_KEYS = {
@@ -145,6 +169,15 @@ def load_study(path: str | Path, quick: bool = False) -> Study:
 def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool = False,
                     root: Path | None = None) -> Study:
     values = validate_table(data, STUDY_KEYS, "")
+    from .scene import NORMS
+
+    for norm in values["norms"]:
+        if norm not in NORMS:
+            raise SceneError("norms", values["norms"], NORMS, f"names {norm!r}, which is not a norm")
+    for level in values["error_levels"]:
+        if not 0 < level < 1e300:
+            raise SceneError("error_levels", values["error_levels"], "relative error levels > 0",
+                             f"has {level!r}, which is not > 0")
     base = values["base"]
     if base is None:
         raise SceneError("base", SceneError.MISSING, "a [base] scene table or the path of a scene file",  # type: ignore[attr-defined]
@@ -165,8 +198,9 @@ def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool
     if zipped and len({len(v) for v in zipped.values()}) != 1:
         raise SceneError("sweep.zip", {k: len(v) for k, v in zipped.items()}, "lists of equal length",
                          "has lists of different lengths")
+    quick_table = _lists(values["quick"], "quick", methods_ok=True)
     if quick:
-        for k, v in values["quick"].items():
+        for k, v in quick_table.items():
             if k in product:
                 product[k] = list(v)
             elif k in zipped:
@@ -178,7 +212,7 @@ def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool
     name = values["name"] or (Path(source).stem if source else "study")
     study = Study(name, values["description"], values["kind"], values["duration"], tuple(values["norms"]),
                   tuple(values["error_levels"]), base, tuple(methods), product, zipped,
-                  dict(values["expected_rates"]), _asymptotic(values["asymptotic"]), source)
+                  _expected_rates(values["expected_rates"]), _asymptotic(values["asymptotic"]), source)
     study = _with_runs(study)
     labels = {r.label for r in study.runs}
     for table in ("expected_rates", "asymptotic"):
@@ -249,7 +283,7 @@ def expand_runs(study: Study) -> list[Run]:
             validated = scene_from_dict(scene)
         except SceneError as exc:
             raise SceneError(f"run {len(runs)} ({label}, {swept}): {exc.key}", exc.value, exc.allowed,
-                             str(exc).split(" ", 3)[-1].split("; allowed")[0]) from None
+                             exc._args[3]) from None
         blob = json.dumps({"scene": validated.to_dict(), "kind": study.kind, "version": __version__},
                           sort_keys=True, default=str)
         key = hashlib.sha256(blob.encode()).hexdigest()[:20]
@@ -288,6 +322,16 @@ def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
     """Execute one run (in a worker); never raises: failures are recorded in the returned row."""
     t0 = time.perf_counter()
     out = Path(run_dir)
+    marker = out / ".worker"  # which process runs it, for a parent whose pool breaks (_run_pool)
+    out.mkdir(parents=True, exist_ok=True)
+    marker.write_text(str(os.getpid()))
+    try:
+        return _run_one(kind, run, out, t0)
+    finally:
+        marker.unlink(missing_ok=True)
+
+
+def _run_one(kind: str, run: Run, out: Path, t0: float) -> dict[str, Any]:
     try:
         scene = scene_from_dict(run.scene)
         if kind == "modes":
@@ -400,6 +444,8 @@ def run_study(
     Returns {"ran": n, "cached": n, "failed": n, "table": DataFrame}.
     """
     out = Path(out)
+    if scheduler:
+        _check_scheduler(scheduler)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     todo, records = [], {}
     for run in study.runs:
@@ -409,23 +455,15 @@ def run_study(
         else:
             todo.append(run)
     bar = _progress(len(study.runs), len(study.runs) - len(todo), progress)
-    failed = 0
 
     def done(run: Run, record: dict[str, Any]) -> None:
-        nonlocal failed
         records[run.key] = record
-        failed += record.get("status") != "ok"
         bar(record.get("status") == "ok")
 
     if scheduler:
         _run_dask(study, todo, out, jobs, scheduler, done)
     elif jobs > 1 and len(todo) > 1:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn")) as pool:
-            futures = {pool.submit(run_one, study.kind, r, str(out / "runs" / r.key)): r for r in todo}
-            for fut in as_completed(futures):
-                done(futures[fut], fut.result())
+        _run_pool(study, todo, out, jobs, done)
     else:
         for r in todo:
             done(r, run_one(study.kind, r, str(out / "runs" / r.key)))
@@ -435,7 +473,123 @@ def run_study(
             "environment": environment(), "n_runs": len(study.runs)}
     _write_json(out / "study.json", meta)
     _write_parquet(out / "results.parquet", table)
+    failed = sum(records.get(r.key, {}).get("status") != "ok" for r in study.runs)  # new and cached ones
     return {"ran": len(todo), "cached": len(study.runs) - len(todo), "failed": failed, "table": table}
+
+
+#: a run in flight when its worker pool broke this many times is recorded as failed, not retried
+_MAX_BREAKS = 2
+
+
+def _dead_worker_record(run: Run, exitcode: int | None) -> dict[str, Any]:
+    """The failed record of a run whose worker process died under it (killed by a signal: the
+    out-of-memory killer sends SIGKILL)."""
+    import signal
+
+    if exitcode is not None and exitcode < 0:
+        try:
+            how = f"was killed by signal {-exitcode} ({signal.Signals(-exitcode).name})"
+        except ValueError:
+            how = f"was killed by signal {-exitcode}"
+    elif exitcode is not None:
+        how = f"exited with code {exitcode}"
+    else:
+        how = "died"
+    hint = " (SIGKILL is what the out-of-memory killer sends: try fewer --jobs or a coarser level)" \
+        if exitcode == -9 else ""
+    return {"scene": run.scene, "status": "failed", "error": f"WorkerDied: the worker process running this run "
+            f"{how}{hint}; the study went on with a new worker pool", "timings": {}, "version": __version__,
+            "code": code_fingerprint()}
+
+
+def _run_pool(study: Study, todo: list[Run], out: Path, jobs: int, done: Callable) -> None:
+    """Runs in a pool of ``jobs`` spawned worker processes. A worker that dies (kill -9, the
+    out-of-memory killer) breaks the pool: the run it was executing becomes a failed run with the
+    signal (``_dead_worker_record``), the runs it had not started go to a new pool, and a run that
+    was merely in flight beside it is retried (failed after ``_MAX_BREAKS`` breaks). Each worker
+    writes its pid into ``runs/<key>/.worker`` when it starts a run, which is how the parent tells
+    them apart. Ctrl-C cancels the runs not started and stops the workers at once."""
+    import multiprocessing as mp
+    from concurrent.futures.process import BrokenProcessPool
+
+    remaining, breaks = list(todo), {}
+    while remaining:
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"))
+        processes = pool._processes  # pid -> Process (private, read for exit codes only)
+        finished: set[str] = set()
+        broken = False
+        try:
+            futures = {pool.submit(run_one, study.kind, r, str(out / "runs" / r.key)): r for r in remaining}
+            for fut in as_completed(futures):
+                try:
+                    record = fut.result()
+                except BrokenProcessPool:
+                    broken = True
+                    break
+                finished.add(futures[fut].key)
+                done(futures[fut], record)
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            for proc in list((processes or {}).values()):
+                proc.terminate()
+            raise
+        procs = dict(processes or {})
+        pool.shutdown(wait=True, cancel_futures=True)
+        exitcodes = {pid: proc.exitcode for pid, proc in procs.items()}  # after the join
+        left = [r for r in remaining if r.key not in finished]
+        if not broken:
+            break
+        remaining = []
+        for r in left:
+            record = _read_record(out / "runs" / r.key)
+            if record is not None and record["code"].get("key") == fingerprint_key() and \
+                    not (out / "runs" / r.key / ".worker").exists():
+                done(r, record)  # it finished just before the pool broke
+                continue
+            pid = _worker_pid(out / "runs" / r.key)
+            if pid is None:
+                remaining.append(r)  # never started
+                continue
+            code = exitcodes.get(pid)
+            breaks[r.key] = breaks.get(r.key, 0) + 1
+            if code in (None, 0, -15) and breaks[r.key] < _MAX_BREAKS:  # stopped beside the dead one
+                remaining.append(r)
+                continue
+            record = _dead_worker_record(r, code)
+            _write_json(out / "runs" / r.key / "result.json", record)
+            (out / "runs" / r.key / ".worker").unlink(missing_ok=True)
+            done(r, record)
+
+
+def _worker_pid(run_dir: Path) -> int | None:
+    try:
+        return int((run_dir / ".worker").read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _check_scheduler(address: str) -> None:
+    """A Dask scheduler address is "local" or PROTOCOL://HOST:PORT; anything else is an input error
+    before any connection is tried."""
+    import re
+
+    if address == "local":
+        return
+    if not re.fullmatch(r"(tcp|tls|ws|wss|ucx|inproc)://[^\s:/]+(:\d{1,5})?/?", address or ""):
+        raise SceneError("--scheduler", address, '"local" or a Dask scheduler address such as tcp://host:8786',
+                         "is not a scheduler address")
+    if address.startswith("tcp://"):  # refused or unroutable: say so in seconds, not after Dask's retries
+        import socket
+
+        host, _, port = address[len("tcp://"):].rstrip("/").partition(":")
+        try:
+            socket.create_connection((host, int(port or 8786)), timeout=3.0).close()
+        except (OSError, ValueError) as exc:
+            raise MeshverifyError(f"--scheduler {address!r}: nothing listens there ({exc}); start a Dask "
+                                  "scheduler (dask scheduler) or use --scheduler local") from None
+
+
+_CONNECT_TIMEOUT = 10.0  # seconds to reach a Dask scheduler
 
 
 def _run_dask(study: Study, todo: list[Run], out: Path, jobs: int, scheduler: str, done: Callable) -> None:
@@ -447,7 +601,16 @@ def _run_dask(study: Study, todo: list[Run], out: Path, jobs: int, scheduler: st
     cluster = LocalCluster(n_workers=max(1, jobs), threads_per_worker=1, processes=True,
                            dashboard_address=None) if scheduler == "local" else None
     try:
-        with Client(cluster if cluster is not None else scheduler) as client:
+        try:
+            client = Client(cluster if cluster is not None else scheduler, timeout=_CONNECT_TIMEOUT)
+        except (OSError, TimeoutError, MemoryError, ValueError, TypeError) as exc:
+            # MemoryError: a service that is not Dask answers, and its bytes read as a frame length
+            what = ("the service there does not speak Dask's protocol (its reply read as a message of "
+                    "impossible size)" if isinstance(exc, MemoryError) else
+                    f"no Dask scheduler answered within {_CONNECT_TIMEOUT:g} s")
+            raise MeshverifyError(f"--scheduler {scheduler!r}: {what} ({type(exc).__name__}: {str(exc)[:200]}); "
+                                  "start one (dask scheduler) or use --scheduler local") from None
+        with client:
             futures = {client.submit(run_one, study.kind, r, str(out.resolve() / "runs" / r.key), pure=False): r
                        for r in todo}
             for fut in dask_completed(list(futures)):
@@ -511,8 +674,8 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
             row[f"err_{n}"] = errs.get(n, np.nan)
         for ph in ("nodes", "neighbors", "shape", "assemble", "solve", "post", "total"):
             row[f"t_{ph}"] = (rec.get("timings") or {}).get(ph, np.nan)
-        for clock in ("t_solution", "t_verify", "t_compile"):  # the two clocks, compilation apart
-            row[clock] = (rec.get("cost") or {}).get(clock, np.nan)
+        for clock in ("t_solution", "t_verify", "t_compile", "peak_rss_mb", "rss_start_mb"):
+            row[clock] = (rec.get("cost") or {}).get(clock, np.nan)  # two clocks, compilation and memory apart
         for q, v in (rec.get("quantities") or {}).items():
             row[f"q_{q}_value"] = v["value"] if v.get("value") is not None else np.nan
             row[f"q_{q}_rel_error"] = v["rel_error"] if v.get("rel_error") is not None else np.nan

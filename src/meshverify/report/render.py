@@ -503,6 +503,7 @@ def _cost(ctx: _Ctx) -> None:
             rows.append(row)
         doc.table(["label", "norm or quantity", "error range", *[f"t to {fmt(lv)} [s]" for lv in levels]], rows)
 
+    _time_and_memory(ctx)
     doc.heading("Time per phase", 3)
     phases = phase_table(ok)
     missing = [f"t_{p}" for p in PHASES if f"t_{p}" not in ok.columns]
@@ -516,6 +517,30 @@ def _cost(ctx: _Ctx) -> None:
     doc.table(["label", "h", "n_dof", *[f"{p} [s]" for p in PHASES], "other [s]", "total [s]"],
               [[r["curve"], fmt(r["h"]), fmt_int(r["n_dof"]), *[fmt(r[p]) for p in PHASES], fmt(r["other"]),
                 fmt(r["total"])] for _, r in phases.iterrows()])
+
+
+def _time_and_memory(ctx: _Ctx) -> None:
+    """Sub-section: time and peak memory of every run (each label's finest in a large study), where
+    the records carry the peak resident set (``peak_rss_mb``; ``rss_start_mb`` is what the process
+    held when the run began, so the run added at most the difference)."""
+    ok = ctx.ok
+    if "peak_rss_mb" not in ok.columns or not np.isfinite(_num(ok, "peak_rss_mb")).any():
+        return
+    every = len(ok) <= 40
+    rows = ok.assign(curve=curve_key(ok)).sort_values(["curve", "h"], ascending=[True, False]) if every \
+        else finest_rows(ok)
+    tc = cost_column(ok)
+    ctx.doc.heading("Time and memory per run", 3)
+    ctx.doc.para(f"{tc} and the peak resident memory of the process while the run was in it (MB), of "
+                 + ("every run" if every else "each label's finest run")
+                 + "; 'added' is the peak minus what the process held when the run began (the interpreter "
+                 "and loaded libraries).")
+    ctx.doc.table(["label", "h", "n_nodes", "n_dof", f"{tc} [s]", "peak memory [MB]", "added [MB]"],
+                  [[str(r["curve"]), fmt(_float(r.get("h"), float("nan"))), fmt_int(r.get("n_nodes")),
+                    fmt_int(r.get("n_dof")), fmt(_float(r.get(tc), float("nan"))),
+                    fmt_int(_float(r.get("peak_rss_mb"), float("nan"))),
+                    fmt_int(_float(r.get("peak_rss_mb"), float("nan")) - _float(r.get("rss_start_mb"), float("nan")))]
+                   for _, r in rows.iterrows()])
 
 
 def _quantities(ctx: _Ctx) -> None:
