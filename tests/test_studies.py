@@ -73,6 +73,11 @@ def test_results_table_and_failure_recorded(local_run):
     assert meta["expected_rates"] == {"fem-P1": {"l2": 2.0, "h1": 1.0}} and meta["environment"]["packages"]
 
 
+def _unmeasured(table: pd.DataFrame) -> pd.DataFrame:
+    """The table without what a machine measures (times, memory), which differs between runs."""
+    return table.drop(columns=[c for c in table if c.startswith("t_") or c.endswith("_mb")])
+
+
 def test_cache_resume_and_force(local_run):
     out, first = local_run
     study = study_from_dict(SMALL)
@@ -85,8 +90,7 @@ def test_cache_resume_and_force(local_run):
     (out / "runs" / study.runs[2].key / "result.json").write_text('{"status": "o')
     resumed = run_study(study, out, progress=False, retry_failed=False)
     assert (resumed["ran"], resumed["cached"]) == (2, 4)
-    pd.testing.assert_frame_equal(resumed["table"].drop(columns=[c for c in resumed["table"] if c.startswith("t_")]),
-                                  first["table"].drop(columns=[c for c in first["table"] if c.startswith("t_")]))
+    pd.testing.assert_frame_equal(_unmeasured(resumed["table"]), _unmeasured(first["table"]))
     assert run_study(study, out, force=True, progress=False)["ran"] == 6
 
 
