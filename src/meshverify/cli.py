@@ -51,9 +51,14 @@ def format_result(record: dict[str, Any]) -> str:
             lines.append(f"quantity {name} = {q['value']:.6g}   reference {q['reference']:.6g}   "
                          f"rel. error {q['rel_error']:.2e}")
     t = record["timings"]
-    lines.append("timings  " + "   ".join(f"{k} {v:.3f}s" for k, v in t.items() if v or k == "total"))
+    effect_times = record.get("effect_timings") or {}
+    lines.append("timings  " + "   ".join(f"{k} {v:.3f}s" for k, v in t.items()
+                                         if (v or k == "total") and k not in effect_times))
     if record["effects"]:
-        lines.append("effects  " + ", ".join(record["effects"]))
+        # the effects' own seconds are spent inside the phases above (an explicit run's steps are its
+        # solve phase), so they are listed apart, not added to them
+        lines.append("effects  " + ", ".join(f"{k} {effect_times[k]:.3f}s" if k in effect_times else k
+                                             for k in record["effects"]) + "   (within the phases above)")
     for note in record.get("notes", []):
         lines.append(f"note     {note}")
     return "\n".join(lines)
@@ -77,6 +82,72 @@ def _check_out(out: str | None, key: str = "--out") -> None:
         raise SceneError(key, out, "a folder (or a path that can become one)", f"goes through the file {str(probe)!r}")
     if not os.access(probe, os.W_OK):
         raise SceneError(key, out, "a writable folder", f"is not writable ({str(probe)!r})")
+    # a real probe (permissions say little to root, and nothing of /proc or a read-only mount): make
+    # the folder, write a file in it, and take away what was made only for the test
+    made = []
+    try:
+        for folder in reversed([path, *path.parents]):
+            if not folder.exists():
+                folder.mkdir()
+                made.append(folder)
+        import tempfile
+
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise SceneError(key, out, "a folder meshverify can write in", f"cannot be written ({exc.strerror or exc})") \
+            from None
+    finally:
+        for folder in reversed(made):
+            try:
+                folder.rmdir()
+            except OSError:
+                pass
+    from .run import OUTPUT_FILES
+
+    for name in ("result.json", *OUTPUT_FILES, "results.parquet", "study.json", "report.md", "index.html"):
+        if (path / name).is_dir():
+            raise SceneError(key, out, "a folder whose output names are free or files",
+                             f"holds a folder named {name!r}, where meshverify writes a file")
+
+
+def _sizes(text: str, key: str = "--sizes", low: float = 10.0, high: float = 1e8) -> list[float]:
+    """A comma-separated list of counts (nodes, particles, bonds, steps) in [low, high]."""
+    out = []
+    for part in str(text).split(","):
+        try:
+            value = float(part)
+        except ValueError:
+            raise SceneError(key, text, f"comma-separated numbers in [{low:g}, {high:g}], e.g. 1e4,1e5",
+                             f"has {part.strip()!r}, which is not a number") from None
+        if not low <= value <= high:
+            raise SceneError(key, text, f"comma-separated numbers in [{low:g}, {high:g}], e.g. 1e4,1e5",
+                             f"has {value:g}, which is out of range")
+        out.append(value)
+    return out
+
+
+def _integrations(text: str | None) -> list[str] | None:
+    """--integrations: registered RKPM integration schemes, comma-separated (None: all)."""
+    if not text:
+        return None
+    from .integration import schemes
+
+    names = [v.strip() for v in text.split(",")]
+    unknown = [n for n in names if n not in schemes()]
+    if unknown:
+        raise SceneError("--integrations", text, sorted(schemes()), f"names {unknown[0]!r}, which is not a scheme")
+    return names
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{value} is not a finite number >= 0 (0: no limit)")
+    return value
 
 
 def _positive_int(text: str) -> int:
@@ -143,10 +214,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         print(format_result(record))
         if args.out:
-            extra = [f for f in ("fields.vtu", "frames.xdmf", "history.png", "damage.png")
-                     if record["status"] == "ok" and (Path(args.out) / f).exists()
-                     and (f != "fields.vtu" or scene.outputs.vtu) and (f != "frames.xdmf" or "frames" in record)
-                     and (f != "history.png" or "history" in record)]
+            from .run import OUTPUT_FILES
+
+            extra = [f for f in OUTPUT_FILES if (Path(args.out) / f).exists()]  # a run removes its stale ones
             print(f"wrote    {args.out}/result.json" + "".join(", " + f for f in extra))
     if record["status"] != "ok":
         if args.debug and record.get("traceback"):
@@ -172,11 +242,17 @@ def _cmd_patch(args: argparse.Namespace) -> int:
     cases = patch_cases(quadratic=not args.linear_only)
     total = len(cases) * len(node_sets)
 
-    def progress(done: int, total: int = total) -> None:
-        if not args.json:
-            print(f"\r  {done}/{total} patch runs", end="" if done < total else "\n", file=sys.stderr, flush=True)
+    from .feedback import progress_bar
 
-    rows = run_patch_suite(node_sets, cases, progress=progress)
+    bar = progress_bar(total, "patch runs", unit="run", quiet=args.json)
+
+    def progress(done: int, total: int = total) -> None:
+        bar.update(done - bar.n)
+
+    try:
+        rows = run_patch_suite(node_sets, cases, progress=progress)
+    finally:
+        bar.close()
     if args.json:
         print(json.dumps(rows, indent=2))
     else:
@@ -231,7 +307,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         from .pd.bench import bench_bonds
         from .pd.bench import format_bench as format_pd_bench
 
-        sizes = [1e5, 1e6] if args.quick else [float(v) for v in (args.sizes or "1e5,1e6,1e7").split(",")]
+        sizes = [1e5, 1e6] if args.quick else _sizes(args.sizes or "1e5,1e6,1e7")
         rows = bench_bonds(sizes)
         if args.out:
             from .atomic import write_json_atomic
@@ -240,9 +316,12 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2) if args.json else format_pd_bench(rows))
         return 0
     if args.suite == "sph":
-        sizes = [1593.0, 1e4] if args.quick else [float(v) for v in (args.sizes or "1593,1e4,1e5").split(",")]
-        steps = [int(float(v)) for v in args.steps.split(",")]
+        sizes = [1593.0, 1e4] if args.quick else _sizes(args.sizes or "1593,1e4,1e5")
+        steps = [int(v) for v in _sizes(args.steps, "--steps", 1.0, 1e7)]
         steps = steps * len(sizes) if len(steps) == 1 else steps
+        if len(steps) != len(sizes):
+            raise SceneError("--steps", args.steps, f"one value or one per size ({len(sizes)})",
+                             f"has {len(steps)} values")
 
         def report(row: dict) -> None:
             if not args.json and row.get("status") == "ok":
@@ -260,8 +339,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.suite == "explicit":
         from .bench import explicit_bench, explicit_cases, format_explicit_bench
 
-        sizes = [2e3, 1e4] if args.quick else [float(v) for v in (args.sizes or "1e4,1e5").split(",")]
-        integrations = [v.strip() for v in args.integrations.split(",")] if args.integrations else None
+        sizes = [2e3, 1e4] if args.quick else _sizes(args.sizes or "1e4,1e5")
+        integrations = _integrations(args.integrations)
 
         def report_explicit(row: dict) -> None:
             if not args.json:
@@ -277,8 +356,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         print(json.dumps(rows, indent=2) if args.json else format_explicit_bench(rows))
         return 0
 
-    sizes = [1e3, 4e3] if args.quick else [float(v) for v in (args.sizes or "1e4,1e5,2.5e5").split(",")]
-    integrations = [v.strip() for v in args.integrations.split(",")] if args.integrations else None
+    sizes = [1e3, 4e3] if args.quick else _sizes(args.sizes or "1e4,1e5,2.5e5")
+    integrations = _integrations(args.integrations)
     cases = bench_cases(sizes, integrations)
 
     def progress(done: int, total: int, row: dict) -> None:
@@ -428,6 +507,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="meshverify", description="Meshfree methods verified against FEM.")
     p.add_argument("--version", action="version", version=f"meshverify {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
+    common = argparse.ArgumentParser(add_help=False)
+    feedback = common.add_argument_group("feedback and limits")
+    feedback.add_argument("-v", "--verbose", action="count", default=0,
+                          help="one line per phase with its time (-vv: debug messages too)")
+    feedback.add_argument("-q", "--quiet", action="store_true", help="errors only: no progress bars or notes")
+    feedback.add_argument("--progress", action="store_true",
+                          help="progress bars on any stream, also when stderr is not a terminal (batch logs)")
+    feedback.add_argument("--max-memory", type=_non_negative_float, metavar="GB", default=None,
+                          help="refuse scenes whose estimated memory exceeds this (default 80%% of the machine; 0: no limit)")
+    feedback.add_argument("--max-steps", type=_non_negative_float, metavar="N", default=None,
+                          help="refuse explicit runs of more time steps than this (default 1e8; 0: no limit)")
+    sub_add = sub.add_parser
+
+    def add_parser(name: str, **kw):
+        return sub_add(name, parents=[common], **kw)
+
+    sub.add_parser = add_parser  # every command takes the feedback and limit options
     r = sub.add_parser("run", help="solve one scene and write DIR/result.json and DIR/fields.vtu")
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", help="output folder (nothing is written without it)")
@@ -496,9 +592,39 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+_SETTINGS = {"max_memory": "MESHVERIFY_MAX_MEMORY_GB", "max_steps": "MESHVERIFY_MAX_STEPS"}
+
+
+def _feedback(args: argparse.Namespace) -> dict[str, str | None]:
+    """Logging level, progress bars and limits from the common options; they travel to worker
+    processes as environment variables (``MESHVERIFY_PROGRESS``, ``MESHVERIFY_MAX_MEMORY_GB``,
+    ``MESHVERIFY_MAX_STEPS``). Returns the variables' previous values, to restore after the command."""
+    import logging
+
+    verbose, quiet = getattr(args, "verbose", 0), getattr(args, "quiet", False)
+    level = logging.ERROR if quiet else logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING
+    logger = logging.getLogger("meshverify")
+    logger.setLevel(level)
+    if not any(getattr(h, "_meshverify", False) for h in logger.handlers):
+        handler = logging.StreamHandler(sys.stderr)
+        handler.setFormatter(logging.Formatter("%(message)s"))
+        handler._meshverify = True  # type: ignore[attr-defined]
+        logger.addHandler(handler)
+    saved = {name: os.environ.get(name) for name in ("MESHVERIFY_PROGRESS", *_SETTINGS.values())}
+    if quiet:
+        os.environ["MESHVERIFY_PROGRESS"] = "0"
+    elif getattr(args, "progress", False):
+        os.environ["MESHVERIFY_PROGRESS"] = "1"
+    for key, name in _SETTINGS.items():
+        if getattr(args, key, None) is not None:
+            os.environ[name] = repr(float(getattr(args, key)))
+    return saved
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    saved = _feedback(args)
     try:
         return int(args.func(args))
     except MeshverifyError as exc:
@@ -507,6 +633,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    finally:
+        for name, value in saved.items():  # an in-process caller (tests, notebooks) gets its environment back
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 if __name__ == "__main__":

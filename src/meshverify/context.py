@@ -46,11 +46,17 @@ class RunContext:
 
     @contextmanager
     def phase(self, name: str) -> Iterator[None]:
+        from .feedback import log
+
         t0 = time.perf_counter()
+        label = getattr(self.scene, "name", "run")
+        log.debug("%s: %s ...", label, name)
         try:
             yield
         finally:
-            self.timings[name] = self.timings.get(name, 0.0) + time.perf_counter() - t0
+            seconds = time.perf_counter() - t0
+            self.timings[name] = self.timings.get(name, 0.0) + seconds
+            log.info("%s: %-9s %9.3f s", label, name, seconds)
 
     def body_force(self, x: np.ndarray) -> np.ndarray | None:
         """Sum of the body-force terms of the declared effects at points x (n, 2), (n, ncomp); None

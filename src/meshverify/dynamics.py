@@ -311,7 +311,7 @@ def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_m
     if frames:
         kept.append((0.0, u.copy(), v.copy()))
     monitor = _Monitor(rows[0], blowup, growth)
-    bar = _progress(0, progress)
+    bar = _progress(1000, progress, unit="t/1000", min_total=0)
     stopped = ""
     step = 0
     t = 0.0
@@ -360,7 +360,7 @@ def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_m
             kept.append((t, u.copy(), v.copy()))
             n_frames += 1
             next_frame += t_end / frames
-        bar.update(1)
+        bar.update(int(1000 * min(t / t_end, 1.0)) - bar.n)
         if stopped:
             break
     bar.close()
@@ -430,20 +430,12 @@ def _diagnosis(step: int, t: float, h0: float, h: float, scale: float, dt: float
             f"balance {what}; {hint}")
 
 
-class _NoBar:
-    def update(self, n: int) -> None: ...
+def _progress(total: int, show: bool | None, unit: str = "step", min_total: int = 2000):
+    """The bar of a long run (``meshverify.feedback.progress_bar``: on a terminal from ``min_total``
+    steps, anywhere with --progress); ``show`` True or False overrides. A variable-step run counts
+    per mille of t_end (its number of steps is not known in advance)."""
+    from .feedback import progress_bar
 
-    def close(self) -> None: ...
-
-
-def _progress(total: int, show: bool | None):
-    """A tqdm bar on long runs shown on a terminal (``show=None``: only if stderr is a tty)."""
-    import sys
-
-    if show is None:
-        show = sys.stderr.isatty() and total >= 2000
-    if not show:
-        return _NoBar()
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="step", mininterval=0.5, leave=False)
+    if show is False:
+        return progress_bar(total, "explicit run", unit=unit, quiet=True)
+    return progress_bar(total, "explicit run", unit=unit, min_total=0 if show else min_total, leave=False)

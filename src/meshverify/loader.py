@@ -37,15 +37,31 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     if not path.is_file():
         raise MeshverifyError(f"{what} file {str(path)!r} does not exist")
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError as exc:
+        raise MeshverifyError(f"{what} file {str(path)!r} is not UTF-8 text (byte {exc.object[exc.start]:#04x} at "
+                              f"position {exc.start}): TOML files are UTF-8") from None
     except tomllib.TOMLDecodeError as exc:
         raise MeshverifyError(f"{what} file {str(path)!r} is not valid TOML: {exc}") from None
+    except OSError as exc:
+        raise MeshverifyError(f"{what} file {str(path)!r} cannot be read: {exc.strerror or exc}") from None
+
+
+def resolve_paths(data: dict[str, Any], root: str | Path) -> dict[str, Any]:
+    """``data`` (a scene table) with its relative file paths (``nodes.file``) made relative to
+    ``root``, the folder of the file that names them, as a study's ``base`` is: a scene means the
+    same files from whatever directory it is run."""
+    nodes = data.get("nodes")
+    if isinstance(nodes, dict) and isinstance(nodes.get("file"), str) and nodes["file"] \
+            and not Path(nodes["file"]).is_absolute():
+        data = {**data, "nodes": {**nodes, "file": str(Path(root) / nodes["file"])}}
+    return data
 
 
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a TOML scene file."""
     path = Path(path)
-    data = read_toml(path, "scene")
+    data = resolve_paths(read_toml(path, "scene"), path.parent)
     data.setdefault("name", path.stem)
     return scene_from_dict(data, source=str(path))
 
@@ -106,7 +122,7 @@ def _nodes(table: dict[str, Any], domain) -> NodeSpec:
     if kind == "perturbed":
         schema["jitter"] = Option("float", 0.3, "fraction of the spacing", low=0.0, low_inclusive=True, high=0.5)
     if kind in ("perturbed", "random"):
-        schema["seed"] = Option("int", 0, "random seed")
+        schema["seed"] = Option("int", 0, "random seed", low=0, low_inclusive=True, high=2**32, high_inclusive=False)
     if kind == "file":
         schema["file"] = Option("str", doc="mesh file read with meshio (its points are the nodes)")
     values = validate_table(table, schema, "nodes.")
@@ -114,6 +130,13 @@ def _nodes(table: dict[str, Any], domain) -> NodeSpec:
         from .nodes import _read_mesh_file
 
         points, _ = _read_mesh_file(values["file"])
+        if hasattr(domain, "contains"):
+            outside = ~domain.contains(points, tol=1e-9 * extent)
+            if outside.any():
+                i = int(np.argmax(outside))
+                raise SceneError("nodes.file", values["file"], "points in the problem's domain (or on its boundary)",
+                                 f"has {int(outside.sum())} points outside the domain, e.g. point {i} at "
+                                 f"{points[i].tolist()}")
         if values["spacing"] is None:
             from scipy.spatial import cKDTree
 
@@ -225,7 +248,7 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
     }
     outputs = validate_table(_table(data, "outputs", False), out_schema, "outputs.")
 
-    return Scene(
+    scene = Scene(
         name=name,
         problem=ProblemSpec(problem_name, _freeze(params)),
         material=material,
@@ -238,3 +261,7 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
         ),
         source=source,
     )
+    from .limits import check_limits
+
+    check_limits(scene, problem, method)  # a scene too large for the machine is refused before it allocates
+    return scene

@@ -8,6 +8,9 @@ every method (``NodeSet.volumes``).
 
 from __future__ import annotations
 
+import contextlib
+import io
+
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -191,13 +194,29 @@ def _read_mesh_file(file: str | None) -> tuple[np.ndarray, tuple[str, np.ndarray
     if not file or not path.is_file():
         raise SceneError("nodes.file", file, "the path of an existing mesh file", "does not exist")
     try:
-        mesh = meshio.read(path)
-    except Exception as exc:  # meshio raises many kinds; the user needs the reason, not the type
-        raise SceneError("nodes.file", file, "a mesh file meshio can read", f"cannot be read ({exc})") from None
+        with contextlib.redirect_stdout(io.StringIO()):  # meshio prints blank lines while reading
+            mesh = meshio.read(path)
+    except (Exception, SystemExit) as exc:  # meshio raises many kinds, and calls sys.exit on a garbled .vtu
+        raise SceneError("nodes.file", file, "a mesh file meshio can read", f"cannot be read ({exc!r})") from None
     points = np.asarray(mesh.points, float)
     if points.ndim != 2 or len(points) == 0 or points.shape[1] < 2:
         raise SceneError("nodes.file", file, "a mesh file with at least one point", "has no points")
     points = points[:, :2].copy()
+    bad = ~np.all(np.isfinite(points), axis=1)
+    if bad.any():
+        raise SceneError("nodes.file", file, "finite point coordinates",
+                         f"has {int(bad.sum())} points with a non-finite coordinate (point {int(np.argmax(bad))})")
+    if len(points) < 3:
+        raise SceneError("nodes.file", file, "at least 3 points (a 2D node set)", f"has {len(points)}")
+    from scipy.spatial import cKDTree
+
+    d, j = cKDTree(points).query(points, k=2)
+    scale = float(np.ptp(points, axis=0).max()) or 1.0
+    dup = np.flatnonzero(d[:, 1] <= 1e-12 * scale)
+    if len(dup):
+        raise SceneError("nodes.file", file, "distinct points",
+                         f"has {len(dup)} points that coincide with another (point {int(dup[0])} = point "
+                         f"{int(j[dup[0], 1])} at {points[dup[0]].tolist()})")
     cells = None
     for block in mesh.cells:
         if block.type in ("triangle", "quad"):

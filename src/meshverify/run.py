@@ -330,24 +330,38 @@ def measure(record: dict[str, Any], ctx: RunContext, solution: Solution) -> None
         record["history"] = {k: np.asarray(v).tolist() for k, v in solution.history.items()}
 
 
+#: the files a run writes beside result.json (an earlier run's that this one does not write are removed)
+OUTPUT_FILES = ("fields.vtu", "frames.xdmf", "history.png", "damage.png")
+
+
 def write_outputs(out: Path, record: dict[str, Any], ctx: RunContext, solution: Solution | None, visual) -> None:
     """fields.vtu, frames.xdmf, history.png and damage.png of a successful run, then result.json
     (last, so a reader that sees it sees every other file)."""
     scene, problem = ctx.scene, ctx.problem
+    # an earlier run's outputs in the same folder go: its result.json first (so no reader pairs it
+    # with the new files), and at the end every output file this run did not write again
+    (out / "result.json").unlink(missing_ok=True)
+    written = set()
     if record["status"] == "ok" and solution is not None:
         if visual is not None:
             write_fields(out / "fields.vtu", *visual)
+            written.add("fields.vtu")
         if solution.frames and scene.outputs.frames:
             write_frames(out / "frames.xdmf", solution.nodes, solution.frames)
             record["frames"] = {"file": "frames.xdmf", "count": len(solution.frames)}
+            written.add("frames.xdmf")
         if record.get("history"):
             from .report.figures import history_figure
 
             history_figure(record["history"], out / "history.png", f"{problem.name} ({record['method']})")
+            written.add("history.png")
         if "fracture" in scene.effects and "damage" in solution.fields and solution.nodes.shape[1] == 2:
             from .report.figures import damage_figure
 
             damage_figure(solution.nodes, solution.fields["damage"], out / "damage.png", f"{problem.name}: damage")
+            written.add("damage.png")
+    for name in set(OUTPUT_FILES) - written:
+        (out / name).unlink(missing_ok=True)
     write_json_atomic(out / "result.json", record)
 
 

@@ -52,7 +52,7 @@ import numpy as np
 from . import __version__
 from .errors import MeshverifyError, SceneError
 from .fingerprint import code_fingerprint, fingerprint_key
-from .loader import read_toml, scene_from_dict
+from .loader import read_toml, resolve_paths, scene_from_dict
 from .schema import Option, check_unknown_keys, validate_table
 
 __all__ = ["Study", "load_study", "expand_runs", "run_study", "results_table", "method_label", "stale_runs"]
@@ -186,7 +186,9 @@ def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool
         scene_path = (root or Path(".")) / base
         if not scene_path.is_file():
             raise SceneError("base", base, "the path of an existing scene file", "does not exist")
-        base = read_toml(scene_path, "scene")
+        base = resolve_paths(read_toml(scene_path, "scene"), scene_path.parent)
+    elif isinstance(base, dict):
+        base = resolve_paths(base, root or Path("."))
     if not isinstance(base, dict):
         raise SceneError("base", base, "a scene table", "is not a table")
     sweep = values["sweep"]
@@ -621,11 +623,11 @@ def _run_dask(study: Study, todo: list[Run], out: Path, jobs: int, scheduler: st
 
 
 def _progress(total: int, start: int, enabled: bool) -> Callable[[bool | None], None]:
-    if not enabled:
-        return lambda ok: None
-    from tqdm import tqdm
+    """The runs bar (``meshverify.feedback.progress_bar``); its postfix counts the runs done and
+    failed, set after the counter moves so the two always agree."""
+    from .feedback import progress_bar
 
-    bar = tqdm(total=total, initial=start, desc="runs", unit="run", file=sys.stderr, dynamic_ncols=True)
+    bar = progress_bar(total, "runs", unit="run", quiet=not enabled, initial=start)
     state = {"ok": start, "failed": 0}
 
     def update(ok: bool | None) -> None:
@@ -633,8 +635,8 @@ def _progress(total: int, start: int, enabled: bool) -> Callable[[bool | None], 
             bar.close()
             return
         state["ok" if ok else "failed"] += 1
-        bar.set_postfix(done=state["ok"], failed=state["failed"])
         bar.update(1)
+        bar.set_postfix_str(f"done={state['ok']}, failed={state['failed']}", refresh=True)
 
     return update
 
