@@ -246,3 +246,171 @@ product = { "effects.dynamics.t_end" = [20e-6, 25e-6, 30e-6, 35e-6] }
     assert "was killed by signal 9 (SIGKILL)" in table.loc[killed, "error"]
     assert (table.drop(index=killed)["status"] == "ok").all() and len(table) == 4
     assert (out / "report.md").is_file() and not list(out.glob("runs/*/.worker"))
+
+
+# ---- the rest of the table: bounded sizes, files, folders, arguments (issue 15, items 2, 6, 9-11) --
+
+def _scene_file(tmp_path, text: str, name: str = "s.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+_SMALL = 'name = "s"\n[problem]\nname = "poisson_sine"\n[method]\nname = "fem"\n[nodes]\n'
+
+
+@pytest.mark.parametrize(("nodes", "method", "effects", "fragment"), [
+    ("spacing = 1e-6", "", "", "nodes.spacing = 1e-06 asks for about 3.6e+10 GB: 1e+12 nodes"),
+    ('kind = "random"\nspacing = 1e-4', "", "", "asks for about 3.6"),
+    ("spacing = 0.1", 'name = "rkpm"\nintegration = "gauss"\norder = 100000', "", "1e+12 points x 12.6 neighbours"),
+])
+def test_a_scene_too_large_for_the_machine_is_refused_before_it_allocates(tmp_path, cli, nodes, method, effects,
+                                                                         fragment):
+    method = method or 'name = "fem"'
+    text = _SMALL.replace('[method]\nname = "fem"\n', "[method]\n" + method + "\n") + nodes + "\n" + effects
+    code, _, err = cli("run", _scene_file(tmp_path, text), "--out", tmp_path / "o")
+    assert code == 2 and fragment in err and "raise it with --max-memory GB" in err, err
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("dynamics", ["t_end = 1e12", "t_end = 1e300", "dt = 1e-300"])
+def test_an_explicit_run_of_absurdly_many_steps_is_refused_before_the_first(tmp_path, cli, dynamics):
+    text = ('name = "w"\n[problem]\nname = "bar_1d"\n[method]\nname = "pd"\n[nodes]\nspacing = 0.01\n'
+            f"[effects]\ndynamics = {{ {dynamics} }}\n")
+    code, _, err = cli("run", _scene_file(tmp_path, text))
+    assert code == 2 and "time steps (t_end / dt); refused before the first step" in err, err
+
+
+def test_the_limits_can_be_raised_and_lowered(tmp_path, cli):
+    path = _scene_file(tmp_path, _SMALL + "spacing = 0.01\n")
+    code, _, err = cli("run", path, "--max-memory", "0.000001")
+    assert code == 2 and "within the memory limit of 1e-06 GB" in err
+    assert cli("run", path, "--max-memory", "0")[0] == 0  # 0 = no limit
+    import os
+
+    assert "MESHVERIFY_MAX_MEMORY_GB" not in os.environ  # the command gave the environment back
+
+
+def test_the_size_estimate_is_an_upper_order_of_magnitude_of_the_measured_peak():
+    """The estimate is for refusing absurd scenes: it must not be far below what a run really takes
+    (measured: fem P1 on poisson_sine at h = 0.004, 63k dofs)."""
+    from meshverify.limits import estimate
+    from meshverify.loader import scene_from_dict
+    from meshverify.methods import get_method
+    from meshverify.run import run_scene
+
+    scene = scene_from_dict({"problem": {"name": "poisson_sine"}, "method": {"name": "fem"},
+                             "nodes": {"spacing": 0.004}, "outputs": {"vtu": False, "norms": []}})
+    size = estimate(scene, scene.build_problem(), get_method("fem"))
+    cost = run_scene(scene)["cost"]
+    added_gb = (cost["peak_rss_mb"] - cost["rss_start_mb"]) / 1e3
+    assert 62_000 < size["n_nodes"] < 64_000
+    assert added_gb / 10 < size["memory_gb"] < 30 * added_gb + 0.05, (size, added_gb)
+
+
+def _mesh(tmp_path, points) -> str:
+    import meshio
+    import numpy as np
+
+    pts = np.column_stack([np.asarray(points, float), np.zeros(len(points))])
+    path = tmp_path / "m.vtu"
+    meshio.write(path, meshio.Mesh(pts, [("vertex", np.arange(len(pts)).reshape(-1, 1))]))
+    return str(path)
+
+
+@pytest.mark.parametrize(("points", "fragment"), [
+    ([[0, 0], [1, 0], [float("nan"), 0.5], [0, 1]], "has 1 points with a non-finite coordinate (point 2)"),
+    ([[0, 0], [1, 0], [1, 0], [0, 1]], "has 2 points that coincide with another"),
+    ([[0.5, 0.5]], "has 1; allowed: at least 3 points"),
+    ([[0, 0], [1, 0], [0, 1], [2.0, 2.0]], "has 1 points outside the domain, e.g. point 3 at [2.0, 2.0]"),
+])
+def test_bad_mesh_files_are_input_errors(tmp_path, cli, points, fragment):
+    text = _SMALL + f'kind = "file"\nfile = "{_mesh(tmp_path, points)}"\n'
+    code, _, err = cli("run", _scene_file(tmp_path, text))
+    assert code == 2 and fragment in err and "Traceback" not in err, err
+
+
+def test_a_garbled_vtu_is_an_input_error_not_an_exit(tmp_path, cli):
+    (tmp_path / "g.vtu").write_text("<VTKFile type='UnstructuredGrid'><garbage")
+    code, _, err = cli("run", _scene_file(tmp_path, _SMALL + f'kind = "file"\nfile = "{tmp_path / "g.vtu"}"\n'))
+    assert code == 2 and "nodes.file" in err and "cannot be read" in err
+
+
+def test_nodes_file_is_relative_to_the_scene_not_the_current_folder(tmp_path, cli, monkeypatch):
+    import meshio
+
+    _mesh(tmp_path, [[0, 0], [1, 0], [0, 1], [1, 1], [0.5, 0.5]])
+    scene = _scene_file(tmp_path, _SMALL + 'kind = "file"\nfile = "m.vtu"\n')
+    monkeypatch.chdir(tmp_path.parent)
+    assert meshio.read(tmp_path / "m.vtu").points.shape[0] == 5
+    code, out, err = cli("run", scene)
+    assert code == 0 and "nodes    5 " in out, err
+
+
+@pytest.mark.parametrize(("content", "fragment"), [
+    (bytes(range(128, 256)), "is not UTF-8 text (byte 0x80 at position 0)"),
+    ('name = "caf\xe9"\n'.encode("latin-1"), "is not UTF-8 text (byte 0xe9 at position 11)"),
+])
+def test_a_scene_that_is_not_utf8_is_an_input_error(tmp_path, cli, content, fragment):
+    path = tmp_path / "s.toml"
+    path.write_bytes(content)
+    code, _, err = cli("run", path)
+    assert code == 2 and fragment in err
+
+
+def test_a_negative_seed_is_an_input_error(tmp_path, cli):
+    text = _SMALL + 'kind = "perturbed"\nspacing = 0.25\nseed = -1\n'
+    code, _, err = cli("run", _scene_file(tmp_path, text))
+    assert code == 2 and "nodes.seed = -1 is out of range" in err
+
+
+def test_out_folders_that_cannot_hold_the_outputs_are_refused(tmp_path, cli):
+    path = _scene_file(tmp_path, _SMALL + "spacing = 0.25\n")
+    code, _, err = cli("run", path, "--out", "/proc/meshverify-x")
+    assert code == 2 and "cannot be written" in err
+    (tmp_path / "o" / "result.json").mkdir(parents=True)
+    code, _, err = cli("run", path, "--out", tmp_path / "o")
+    assert code == 2 and "holds a folder named 'result.json', where meshverify writes a file" in err
+    assert list((tmp_path / "o").iterdir()) == [tmp_path / "o" / "result.json"]
+
+
+def test_a_run_into_an_earlier_runs_folder_leaves_none_of_its_outputs(tmp_path, cli):
+    out = tmp_path / "o"
+    assert cli("run", _scene_file(tmp_path, _SMALL + "spacing = 0.25\n"), "--out", out)[0] == 0
+    assert (out / "fields.vtu").is_file()
+    (out / "history.png").write_bytes(b"an older run's picture")
+    novtu = _scene_file(tmp_path, _SMALL + "spacing = 0.25\n[outputs]\nvtu = false\n", "n.toml")
+    code, stdout, _ = cli("run", novtu, "--out", out)
+    assert code == 0 and sorted(p.name for p in out.iterdir()) == ["result.json"]
+    assert stdout.strip().endswith(f"wrote    {out}/result.json")
+
+
+@pytest.mark.parametrize(("args", "fragment"), [
+    (["--sizes", "abc"], "--sizes = 'abc' has 'abc', which is not a number"),
+    (["--sizes", "0"], "--sizes = '0' has 0, which is out of range"),
+    (["--integrations", "foo"], "--integrations = 'foo' names 'foo', which is not a scheme"),
+    (["--suite", "sph", "--steps", "-5"], "--steps = '-5' has -5, which is out of range"),
+    (["--suite", "sph", "--sizes", "1e3,2e3", "--steps", "1,2,3"], "one value or one per size (2)"),
+])
+def test_bench_arguments_are_checked_before_anything_runs(cli, args, fragment):
+    code, _, err = cli("bench", *args)
+    assert code == 2 and fragment in err and "Traceback" not in err, err
+
+
+# ---- feedback (issue 16, item 5) -----------------------------------------------------------------
+
+def test_verbose_prints_one_line_per_phase_and_quiet_none(tmp_path, cli):
+    path = _scene_file(tmp_path, _SMALL + "spacing = 0.25\n")
+    _, _, err = cli("run", path, "-v")
+    phases = [line.split()[1] for line in err.splitlines() if line.startswith("s: ")]
+    assert {"nodes", "assemble", "solve", "post"} <= set(phases), err
+    _, _, err = cli("run", path, "-q")
+    assert err == ""
+
+
+def test_progress_forces_a_bar_on_a_stream_that_is_not_a_terminal(tmp_path, cli):
+    text = ('name = "w"\n[problem]\nname = "bar_1d"\n[method]\nname = "pd"\n[nodes]\nspacing = 0.01\n'
+            "[effects]\ndynamics = { t_end = 1e-3 }\n")
+    path = _scene_file(tmp_path, text)
+    assert "explicit run" not in cli("run", path)[2]
+    assert "explicit run" in cli("run", path, "--progress")[2]

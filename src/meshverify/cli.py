@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import os
 import sys
 from collections.abc import Sequence
@@ -592,6 +593,16 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _StderrHandler(logging.Handler):
+    """Log lines to whatever ``sys.stderr`` is at the time (a redirected or captured stream too)."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        try:
+            sys.stderr.write(self.format(record) + "\n")
+        except (OSError, ValueError):  # a closed stream: the line is dropped, the run goes on
+            pass
+
+
 _SETTINGS = {"max_memory": "MESHVERIFY_MAX_MEMORY_GB", "max_steps": "MESHVERIFY_MAX_STEPS"}
 
 
@@ -599,16 +610,13 @@ def _feedback(args: argparse.Namespace) -> dict[str, str | None]:
     """Logging level, progress bars and limits from the common options; they travel to worker
     processes as environment variables (``MESHVERIFY_PROGRESS``, ``MESHVERIFY_MAX_MEMORY_GB``,
     ``MESHVERIFY_MAX_STEPS``). Returns the variables' previous values, to restore after the command."""
-    import logging
-
     verbose, quiet = getattr(args, "verbose", 0), getattr(args, "quiet", False)
     level = logging.ERROR if quiet else logging.DEBUG if verbose > 1 else logging.INFO if verbose else logging.WARNING
     logger = logging.getLogger("meshverify")
     logger.setLevel(level)
-    if not any(getattr(h, "_meshverify", False) for h in logger.handlers):
-        handler = logging.StreamHandler(sys.stderr)
+    if not any(isinstance(h, _StderrHandler) for h in logger.handlers):
+        handler = _StderrHandler()
         handler.setFormatter(logging.Formatter("%(message)s"))
-        handler._meshverify = True  # type: ignore[attr-defined]
         logger.addHandler(handler)
     saved = {name: os.environ.get(name) for name in ("MESHVERIFY_PROGRESS", *_SETTINGS.values())}
     if quiet:
