@@ -126,8 +126,17 @@ class FemSolution(Solution):
         return out
 
     def visualisation(self) -> tuple[np.ndarray, list[tuple[str, np.ndarray]]]:
-        """Mesh vertices (nv, 2) and one meshio cell block ("triangle" | "quad", (nc, 3|4))."""
-        return self.nodes, [("triangle" if self._tri else "quad", self.mesh.t.T.copy())]
+        """Points and one meshio cell block: P1/Q1 the mesh vertices (nv, 2) and "triangle" | "quad"
+        cells (nc, 3|4); P2/Q2 every scalar dof location (N, 2) and the quadratic cells "triangle6" |
+        "quad9" (nc, 6|9), so ParaView draws the field with its mid-edge (and Q2 centre) values.
+        skfem's local dof order (vertices, then edges 01, 12, 20 | 01, 12, 23, 30, then the centre)
+        is VTK's order for these cells."""
+        if self._edofs.shape[0] == (3 if self._tri else 4):
+            return self.nodes, [("triangle" if self._tri else "quad", self.mesh.t.T.copy())]
+        from skfem import Basis
+
+        points = Basis(self.mesh, self.element, intorder=1).doflocs.T.copy()
+        return points, [("triangle6" if self._tri else "quad9", self._edofs.T.copy())]
 
     # ---- geometry -----------------------------------------------------------------------
     def _map(self, X: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

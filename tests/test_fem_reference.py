@@ -459,8 +459,8 @@ def test_solution_shapes_and_visualisation():
     nv = len(sol.nodes)
     assert sol.values.shape == (nv, 2)
     assert sol.n_dof == 2 * (nv + sol.mesh.nfacets)
-    pts, cells = sol.visualisation()
-    assert pts.shape == (nv, 2) and cells[0][0] == "triangle" and cells[0][1].shape[1] == 3
+    pts, cells = sol.visualisation()  # P2: every dof location, quadratic cells (issue 16)
+    assert pts.shape == (nv + sol.mesh.nfacets, 2) and cells[0][0] == "triangle6" and cells[0][1].shape[1] == 6
     assert np.allclose(sol.values, pr.exact_u(sol.nodes), atol=1e-12)
 
 

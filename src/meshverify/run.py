@@ -43,6 +43,58 @@ def _pad3(a: np.ndarray) -> np.ndarray:
     return a
 
 
+#: the component order of symmetric tensors in fields.vtu: ParaView's (and VTK's) six-component
+#: symmetric tensor XX, YY, ZZ, XY, YZ, XZ; Z is the out-of-plane direction (the hoop direction theta
+#: of an axisymmetric (r, z) run, whose X and Y are r and z)
+TENSOR_ORDER = ("xx", "yy", "zz", "xy", "yz", "xz")
+
+
+def _tensor6(xx, yy, zz, xy) -> np.ndarray:
+    """(n, 6) symmetric tensors in ``TENSOR_ORDER`` from in-plane components and zz (out-of-plane
+    shears are zero in plane strain, plane stress and axisymmetry without torsion)."""
+    xx = np.asarray(xx, float)
+    zero = np.zeros_like(xx)
+    return np.column_stack([xx, yy, np.broadcast_to(zz, xx.shape), xy, zero, zero])
+
+
+def _stress_tensor(stress: np.ndarray, material, stress_zz: np.ndarray | None = None) -> np.ndarray:
+    """A method's stress field as (n, 6) tensors (``TENSOR_ORDER``). Accepted: (n, 3) Voigt (xx, yy,
+    xy), with ``stress_zz`` or, without it, sigma_zz = nu (sigma_xx + sigma_yy) in plane strain and
+    0 in plane stress; (n, 4) (xx, yy, xy, zz); (n, 2, 2) and (n, 3, 3) tensors. 1D (n,) stays."""
+    s = np.asarray(stress, float)
+    if s.ndim == 1:
+        return s
+    if s.ndim == 3:
+        zz = s[:, 2, 2] if s.shape[1] == 3 else _sigma_zz(s[:, 0, 0], s[:, 1, 1], material)
+        return _tensor6(s[:, 0, 0], s[:, 1, 1], zz, s[:, 0, 1])
+    if s.shape[1] == 4:
+        return _tensor6(s[:, 0], s[:, 1], s[:, 3], s[:, 2])
+    zz = stress_zz if stress_zz is not None else _sigma_zz(s[:, 0], s[:, 1], material)
+    return _tensor6(s[:, 0], s[:, 1], zz, s[:, 2])
+
+
+def _full3(t6: np.ndarray) -> np.ndarray:
+    """(n, 6) tensors in ``TENSOR_ORDER`` -> (n, 3, 3)."""
+    xx, yy, zz, xy, yz, xz = np.asarray(t6, float).T
+    return np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1), np.stack([xz, yz, zz], -1)], 1)
+
+
+def _sigma_zz(xx: np.ndarray, yy: np.ndarray, material) -> np.ndarray:
+    """Out-of-plane stress of linear elasticity: nu (sigma_xx + sigma_yy) in plane strain, 0 in plane stress."""
+    if material is not None and getattr(material, "plane", "stress") == "strain":
+        return material.nu * (np.asarray(xx) + np.asarray(yy))
+    return np.zeros_like(np.asarray(xx, float))
+
+
+def _strain_tensor(eps: np.ndarray, material) -> np.ndarray:
+    """(n, 6) strain tensors (tensor shear eps_xy, not engineering) from (n, 2, 2) small strains:
+    eps_zz = 0 in plane strain, -nu / (1 - nu) (eps_xx + eps_yy) in plane stress."""
+    tr = eps[:, 0, 0] + eps[:, 1, 1]
+    plane_stress = material is not None and getattr(material, "plane", "stress") == "stress"
+    zz = -material.nu / (1.0 - material.nu) * tr if plane_stress else np.zeros_like(tr)
+    return _tensor6(eps[:, 0, 0], eps[:, 1, 1], zz, eps[:, 0, 1])
+
+
 #: particle fields a method may give, by the [outputs] fields name that asks for them
 _PARTICLE_FIELDS = {"velocity": ("velocity",), "stress": ("stress", "von_mises"), "density": ("density",),
                     "damage": ("damage",), "dilatation": ("dilatation",), "strain": ("strain",), "grad": ("grad_u",),
@@ -56,6 +108,8 @@ def _particle_data(scene: Scene, problem, solution: ParticleSolution) -> dict[st
     for asked, names in _PARTICLE_FIELDS.items():
         if asked in fields:
             data.update({n: _pad3(solution.fields[n]) for n in names if n in solution.fields})
+    if "stress" in data and np.ndim(solution.fields["stress"]) > 1:  # symmetric tensors for ParaView
+        data["stress"] = _stress_tensor(solution.fields["stress"], problem.material, solution.fields.get("stress_zz"))
     if problem.has_exact and not scene.effects and fields & {"exact", "error"}:
         exact = problem.exact_u(_xy(solution.nodes))
         if "exact" in fields:
@@ -87,11 +141,17 @@ def _field_data(scene: Scene, problem, solution: Solution, points: np.ndarray) -
         if problem.kind == "elasticity":
             eps = 0.5 * (g + np.swapaxes(g, 1, 2))
             if "strain" in fields:
-                data["strain"] = np.column_stack([eps[:, 0, 0], eps[:, 1, 1], 2 * eps[:, 0, 1]])
+                data["strain"] = _strain_tensor(eps, problem.material)
             if "stress" in fields:
-                s = problem.material.stress(g)
-                data["stress"] = np.column_stack([s[:, 0, 0], s[:, 1, 1], s[:, 0, 1]])
-                data["von_mises"] = von_mises(s)
+                s = _stress_tensor(problem.material.stress(g), problem.material)
+                data["stress"] = s
+                data["von_mises"] = von_mises(_full3(s))  # with sigma_zz: plane strain counts it
+                if exact and fields & {"exact", "error"}:  # the exact stress where the exact solution holds
+                    s_exact = _stress_tensor(problem.exact_stress(points), problem.material)
+                    if "exact" in fields:
+                        data["stress_exact"] = s_exact
+                    if "error" in fields:
+                        data["stress_error"] = s_exact - s
     return data
 
 

@@ -475,6 +475,7 @@ def run_study(
             "environment": environment(), "n_runs": len(study.runs)}
     _write_json(out / "study.json", meta)
     _write_parquet(out / "results.parquet", table)
+    _write_pvd(out, study, records)
     failed = sum(records.get(r.key, {}).get("status") != "ok" for r in study.runs)  # new and cached ones
     return {"ran": len(todo), "cached": len(study.runs) - len(todo), "failed": failed, "table": table}
 
@@ -696,6 +697,31 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
             row["t_total"] = sum((rec.get("timings") or {}).values()) if rec.get("timings") else np.nan
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _write_pvd(out: Path, study: Study, records: dict[str, dict[str, Any]]) -> None:
+    """DIR/runs.pvd: a ParaView collection of every ok run's fields.vtu, one "timestep" per run in
+    study order (ParaView's time control then steps through the runs; each DataSet's ``name`` is the
+    run's label and swept values), or no file when no run wrote fields."""
+    from xml.sax.saxutils import quoteattr
+
+    from .atomic import atomic_path
+
+    rows = []
+    for i, run in enumerate(study.runs):
+        vtu = out / "runs" / run.key / "fields.vtu"
+        if records.get(run.key, {}).get("status") == "ok" and vtu.is_file():
+            name = " ".join([run.label, *(f"{k}={v}" for k, v in run.swept.items())])
+            rows.append(f'    <DataSet timestep="{i}" part="0" file={quoteattr(f"runs/{run.key}/fields.vtu")} '
+                        f"name={quoteattr(name)}/>")
+    path = out / "runs.pvd"
+    if not rows:
+        path.unlink(missing_ok=True)
+        return
+    text = ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n  <Collection>\n'
+            + "\n".join(rows) + "\n  </Collection>\n</VTKFile>\n")
+    with atomic_path(path, ".pvd") as tmp:
+        tmp.write_text(text)
 
 
 def _write_parquet(path: Path, table) -> None:
