@@ -86,9 +86,10 @@ class TensionBlock(Problem):
 
     def quantities(self) -> list[Quantity]:
         return [
-            Quantity("growth_factor", 1.0, lambda s: self._diagnosis(s)["growth_factor"],
-                     "rms deviation from the lattice at t_end over its initial value", "stable: 1", **_DYNAMIC),
-            Quantity("growth_rate", 0.0, lambda s: self._diagnosis(s)["growth_rate"],
+            # reported by value: "stable: about 1" is a verdict threshold, not a reference to be relative to
+            Quantity("growth_factor", None, lambda s: self._diagnosis(s)["growth_factor"],
+                     "rms deviation from the lattice at t_end over its initial value", "stable: about 1", **_DYNAMIC),
+            Quantity("growth_rate", None, lambda s: self._diagnosis(s)["growth_rate"],
                      "e-folding rate of the rms deviation over the last half of the run", "stable: 0", **_DYNAMIC),
             Quantity("mode_kx", 0.0, lambda s: self._diagnosis(s)["mode_k"][0],
                      "dominant mode's |k_x| in units of pi/dx", "", **_DYNAMIC),
