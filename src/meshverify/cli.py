@@ -445,6 +445,21 @@ def _cmd_study(args: argparse.Namespace) -> int:
     return code
 
 
+def _cmd_schema(args: argparse.Namespace) -> int:
+    from .json_schema import scene_schema, study_schema
+
+    text = json.dumps(study_schema() if args.study else scene_schema(), indent=2)
+    if args.out:
+        from .atomic import atomic_path
+
+        with atomic_path(Path(args.out), ".json") as tmp:
+            tmp.write_text(text + "\n")
+        print(f"wrote    {args.out}", file=sys.stderr)
+    else:
+        print(text)
+    return 0
+
+
 def _render(out: str) -> int:
     from .report import render_report
 
@@ -583,6 +598,10 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--check", action="store_true",
                     help="only check that every run was computed by the installed code (exit 1 if not)")
     rp.set_defaults(func=_cmd_report)
+    sc = sub.add_parser("schema", help="print the JSON Schema of scene files (--study: of study files) for editors")
+    sc.add_argument("--study", action="store_true", help="the schema of study files")
+    sc.add_argument("--out", help="write it to this file instead of printing it")
+    sc.set_defaults(func=_cmd_schema)
     sub.add_parser("problems", help="list the problem library").set_defaults(func=_cmd_problems)
     sub.add_parser("methods", help="list the methods and their options").set_defaults(func=_cmd_methods)
     from .stability.cli import add_parser as add_stability_parser

@@ -30,7 +30,8 @@ _PACKAGES = ("meshverify", "fem_reference")
 
 
 #: paths (relative to the meshverify package) that never compute a run's numbers
-_NOT_RUN = ("report/", "stability/", "cli.py", "__main__.py", "bench.py", "api.py", "__init__.py")
+_NOT_RUN = ("report/", "stability/", "cli.py", "__main__.py", "bench.py", "api.py", "__init__.py", "testing.py",
+            "json_schema.py", "feedback.py")
 
 
 def _source_hash() -> str:

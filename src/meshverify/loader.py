@@ -106,26 +106,44 @@ def _material(table: dict[str, Any], kind: str, problem_name: str, defaults: dic
     return Material(**validate_table(table, schema, "material."))
 
 
+def node_keys(kind: str, extent: float | None = None) -> dict[str, Option]:
+    """The keys of [nodes] for a node ``kind``; ``extent`` (the domain's smallest extent) bounds the spacing."""
+    def below_extent(v: float) -> str | None:
+        if extent is None or v <= extent:
+            return None
+        return f"(0, {extent:g}]: the spacing must not exceed the domain's smallest extent {extent:g}"
+
+    keys: dict[str, Option] = {
+        "kind": Option("str", "grid", "node layout", choices=NODE_KINDS),
+        "spacing": Option("float", None if kind == "file" else REQUIRED,
+                          "nominal nodal spacing h (on graded domains the median spacing differs: see the README)",
+                          low=0.0, check=below_extent),
+    }
+    if kind == "perturbed":
+        keys["jitter"] = Option("float", 0.3, "fraction of the spacing", low=0.0, low_inclusive=True, high=0.5)
+    if kind in ("perturbed", "random"):
+        keys["seed"] = Option("int", 0, "random seed", low=0, low_inclusive=True, high=2**32, high_inclusive=False)
+    if kind == "file":
+        keys["file"] = Option("str", doc="mesh file read with meshio (its points are the nodes), relative to the scene file")
+    return keys
+
+
+#: the keys of [outputs]
+OUTPUT_KEYS = {
+    "fields": Option("list[str]", ["u"], "fields written to fields.vtu", choices=FIELDS),
+    "norms": Option("list[str]", ["l2", "h1", "energy", "max_abs"], "error norms", choices=NORMS),
+    "frames": Option("int", 0, "frames of a dynamic run written as XDMF", low=0, low_inclusive=True),
+    "vtu": Option("bool", True, "write fields.vtu"),
+    "quantities": Option("bool", True, "measure the problem's quantities of interest"),
+}
+
+
 def _nodes(table: dict[str, Any], domain) -> NodeSpec:
     kind = table.get("kind", "grid")
     if kind not in NODE_KINDS:
         raise SceneError("nodes.kind", kind, NODE_KINDS)
     extent = domain.min_extent
-    schema: dict[str, Option] = {
-        "kind": Option("str", "grid", choices=NODE_KINDS),
-        "spacing": Option(
-            "float", None if kind == "file" else REQUIRED, "nominal nodal spacing h", low=0.0,
-            check=lambda v: None if v <= extent else
-            f"(0, {extent:g}]: the spacing must not exceed the domain's smallest extent {extent:g}",
-        ),
-    }
-    if kind == "perturbed":
-        schema["jitter"] = Option("float", 0.3, "fraction of the spacing", low=0.0, low_inclusive=True, high=0.5)
-    if kind in ("perturbed", "random"):
-        schema["seed"] = Option("int", 0, "random seed", low=0, low_inclusive=True, high=2**32, high_inclusive=False)
-    if kind == "file":
-        schema["file"] = Option("str", doc="mesh file read with meshio (its points are the nodes)")
-    values = validate_table(table, schema, "nodes.")
+    values = validate_table(table, node_keys(kind, extent), "nodes.")
     if kind == "file":
         from .nodes import _read_mesh_file
 
@@ -239,14 +257,7 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
     if method.check is not None:
         method.check(problem, options, effects)
 
-    out_schema = {
-        "fields": Option("list[str]", ["u"], "fields written to fields.vtu", choices=FIELDS),
-        "norms": Option("list[str]", ["l2", "h1", "energy", "max_abs"], "error norms", choices=NORMS),
-        "frames": Option("int", 0, "frames of a dynamic run written as XDMF", low=0, low_inclusive=True),
-        "vtu": Option("bool", True, "write fields.vtu"),
-        "quantities": Option("bool", True, "measure the problem's quantities of interest"),
-    }
-    outputs = validate_table(_table(data, "outputs", False), out_schema, "outputs.")
+    outputs = validate_table(_table(data, "outputs", False), OUTPUT_KEYS, "outputs.")
 
     scene = Scene(
         name=name,
