@@ -414,3 +414,16 @@ def test_progress_forces_a_bar_on_a_stream_that_is_not_a_terminal(tmp_path, cli)
     path = _scene_file(tmp_path, text)
     assert "explicit run" not in cli("run", path)[2]
     assert "explicit run" in cli("run", path, "--progress")[2]
+
+
+def test_modes_says_what_its_numbers_mean_and_gives_a_verdict(cli, tmp_path):
+    """DNI on the free square is stable at h = 0.1 (r_min 0.131); one Gauss point per cell leaves
+    three patterns at r = 7.8e-8, zero-energy modes the eigenvalue count's tolerance misses."""
+    scene = ROOT / "scenes" / "rkpm" / "free_square.toml"
+    code, out, _ = cli("modes", scene)
+    assert code == 0 and "meaning          r = energy of a deformation pattern" in out
+    assert "verdict          STABLE at this resolution: no spurious zero mode, r_min = 0.131" in out
+    g1 = tmp_path / "g1.toml"
+    g1.write_text(scene.read_text().replace('integration = "dni"', 'integration = "gauss"\norder = 1'))
+    code, out, _ = cli("modes", g1)
+    assert "verdict          UNSTABLE: 3 pattern(s) with r < 1e-06 (r_min = 7.81e-08)" in out

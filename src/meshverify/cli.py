@@ -298,7 +298,36 @@ def _cmd_modes(args: argparse.Namespace) -> int:
     print(f"zero eigenvalues {result['n_zero']} (rigid {result['n_rigid']}, spurious {result['n_spurious']})")
     print(f"stability ratio  r_min {result['energy_ratio_min']:.4g}   r_max {result['energy_ratio_max']:.4g}")
     print("lowest ratios    " + "  ".join(f"{r:.4g}" for r in result["energy_ratios"]))
+    print("meaning          r = energy of a deformation pattern under this scheme / its energy integrated "
+          "accurately (1: as stiff as exact integration; near 0: the pattern deforms almost for free; "
+          "> 1: over-stiff)")
+    print("verdict          " + modes_verdict(result))
     return 0
+
+
+#: r_min below this is reported as a low-energy mode (a pattern at under 5 % of its accurate energy)
+LOW_ENERGY_RATIO = 0.05
+#: a ratio below this is a zero-energy mode in all but round-off
+ZERO_ENERGY_RATIO = 1e-6
+
+
+def modes_verdict(result: dict[str, Any]) -> str:
+    """One line: UNSTABLE (spurious zero modes), LOW-ENERGY MODES (r_min < LOW_ENERGY_RATIO) or
+    STABLE at this resolution, with the numbers."""
+    if result["n_spurious"]:
+        return (f"UNSTABLE: {result['n_spurious']} spurious zero-energy mode(s) beyond the {result['n_rigid']} "
+                "rigid ones: the scheme cannot resist them (a static solve is singular or garbage)")
+    r = result["energy_ratio_min"]
+    free = [x for x in result.get("energy_ratios", []) if x < ZERO_ENERGY_RATIO]
+    if free:
+        return (f"UNSTABLE: {len(free)} pattern(s) with r < {ZERO_ENERGY_RATIO:g} (r_min = {r:.3g}): spurious "
+                "zero-energy modes in all but round-off, below the eigenvalue count's tolerance")
+    if r < LOW_ENERGY_RATIO:
+        return (f"LOW-ENERGY MODES: r_min = {r:.3g} < {LOW_ENERGY_RATIO:g}, a pattern costs under "
+                f"{100 * LOW_ENERGY_RATIO:g} % of its accurate energy; see how r_min falls with h "
+                "(studies/zero_energy_modes.toml)")
+    return (f"STABLE at this resolution: no spurious zero mode, r_min = {r:.3g} >= {LOW_ENERGY_RATIO:g} "
+            "(r_min falling with h would still signal low-energy modes: compare resolutions)")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:

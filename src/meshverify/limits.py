@@ -7,7 +7,7 @@ steps in silence. ``estimate(scene, problem, method)`` gives, from the scene alo
     n_nodes     ~ |domain| / h^d                       (d = 1, 2, 3; the points of nodes.file exactly)
     n_points    = n_nodes * points_per_node             (integration points or particles)
     neighbours  = pairs per point of the method         (RKPM: pi (a/h)^2 for support a/h, and its Gauss
-                                                          points per node; PD: pi m^2; SPH: pi (2 h/dx)^2;
+                                                          points per node, order^2 x cells^2 / n_nodes; PD: pi m^2; SPH: pi (2 h/dx)^2;
                                                           FEM: its element stencil)
     memory      ~ 32 B * n_points * neighbours           (shape values, two gradients, the index)
                 + 12 B * 4 n_nodes * neighbours          (the sparse stiffness, CSR, 2 dofs per node)
@@ -80,14 +80,16 @@ def _measure(domain, dimension: int, problem) -> float:
     return area
 
 
-def _footprint(method: str, options: dict[str, Any], dimension: int) -> tuple[float, float]:
+def _footprint(method: str, options: dict[str, Any], dimension: int, n_nodes: float) -> tuple[float, float]:
     """(integration points per node, neighbours per point) of a method with these options."""
     ball = {1: lambda r: 2 * r, 2: lambda r: math.pi * r * r, 3: lambda r: 4 / 3 * math.pi * r**3}[dimension]
     if method == "rkpm":
         neighbours = max(1.0, ball(float(options.get("support", 2.0))))
         if options.get("integration") == "gauss":
             order = float(options.get("order", 4))
-            return order**dimension, neighbours
+            cells = float(options.get("cells") or 0)  # background cells per direction (0: one per node)
+            per_node = 1.0 if not cells else cells**dimension / max(n_nodes, 1.0)
+            return order**dimension * max(per_node, 1.0), neighbours
         return (3.0 if options.get("integration") == "mscni" else 1.0), neighbours
     if method == "pd":
         return 1.0, max(1.0, ball(float(options.get("horizon_ratio", 3.0))))
@@ -106,7 +108,7 @@ def estimate(scene, problem, method) -> dict[str, float]:
     h = float(scene.nodes.spacing)
     n_nodes = _measure(problem.domain, dimension, problem) / h**dimension
     options = dict(scene.method.options)
-    points_per_node, neighbours = _footprint(scene.method.name, options, dimension)
+    points_per_node, neighbours = _footprint(scene.method.name, options, dimension, n_nodes)
     components = 1 if problem.kind == "poisson" else dimension
     n_dof = n_nodes * components
     memory = 32.0 * n_nodes * points_per_node * neighbours + 12.0 * components**2 * n_nodes * neighbours
