@@ -34,3 +34,18 @@ def test_assert_patch_passes_scni_and_fails_dni():
     assert len(rows) == 2 and max(r["max_error"] for r in rows) < 1e-8
     with pytest.raises(AssertionError, match=r"patch_linear on grid: l2 1\.\d+e-03"):
         assert_patch({"name": "rkpm", "integration": "dni"}, nodes=("grid",), spacing=0.25)
+
+
+@pytest.mark.slow
+def test_the_readme_example_of_the_helpers_runs(tmp_path, monkeypatch):
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).parent.parent
+    text = (root / "README.md").read_text()
+    block = re.search(r"\*\*In your own tests\.\*\*.*?```python\n(.*?)```", text, re.S)
+    assert block, "README has the meshverify.testing example"
+    namespace: dict = {}
+    exec(compile(block.group(1), "README.md", "exec"), namespace)  # noqa: S102 - the README's own example
+    monkeypatch.chdir(root)
+    namespace["test_scni_converges_and_passes_the_patch_test"](tmp_path)
