@@ -82,3 +82,34 @@ def test_too_small_support_is_diagnosed():
                                          r"the support \(order 2 needs at least 6 .*\), condition number .* it works"
                                          r" at every point with supports scaled by"):
         rk_shape_functions(np.array([[0.0, 0.0], [0.5, 0.5]]), ns.points, 0.15, 2)
+
+
+@pytest.mark.parametrize("support", [0.5, 0.05, 0.01])
+def test_the_support_search_finds_the_smallest_working_factor_up_to_1000x(support):
+    """Galloping search, then bisection (issue 15, item 4): the factor works at every point, one
+    step of 1.05 less does not, and 0.01 (a factor near 100, beyond the old 17.8x limit) is found."""
+    from meshverify.rk.shape import COND_LIMIT, _evaluate, find_pairs, smallest_working_support
+
+    ns = make_nodes(QuadDomain.box(0, 1, 0, 1), "grid", 0.25)
+    pts, h = ns.points, 0.25
+    a = np.full(len(pts), support * h)
+    factor = smallest_working_support(pts, pts, a, 1, "cubic_bspline", float(np.median(a)))
+    assert factor is not None and 1.0 < factor <= 1000.0
+
+    def regular(f):
+        _, _, cond = _evaluate(pts, pts, a * f, find_pairs(pts, pts, a * f), 1, "cubic_bspline", False,
+                               float(np.median(a)))
+        return bool(np.all(cond <= COND_LIMIT))
+
+    assert regular(factor) and (factor / 1.05 <= 1.0 + 1e-12 or not regular(factor / 1.05))
+    if support == 0.01:
+        assert factor > 17.8
+
+
+def test_the_support_search_gives_up_where_no_support_can_help():
+    """Two nodes cannot carry a linear basis in 2D whatever the support: no factor, and no search
+    beyond the supports that already cover the node set."""
+    from meshverify.rk.shape import smallest_working_support
+
+    nodes = np.array([[0.0, 0.0], [1.0, 0.0]])
+    assert smallest_working_support(nodes, nodes, np.full(2, 0.1), 1, "cubic_bspline", 0.1) is None

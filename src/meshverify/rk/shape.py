@@ -228,25 +228,70 @@ def _evaluate(points, nodes, a, pairs, order, window_name, derivatives, s):
     return phi, dphi, cond
 
 
-def smallest_working_support(points, nodes, a, order, window_name, s, step=1.05, tries=59):
-    """Smallest factor f = step**k (k = 1..tries) such that supports ``a * f`` give a regular,
-    well-conditioned moment matrix at *every* point of ``points`` (m, 2), or None.
+#: the support search of the singular-moment diagnosis: factors STEP**k up to MAX_FACTOR
+SUPPORT_STEP, SUPPORT_MAX_FACTOR = 1.05, 1000.0
+#: the search stops before a factor whose point-node pairs would exceed this (memory)
+SUPPORT_MAX_PAIRS = 2e7
+
+
+def smallest_working_support(points, nodes, a, order, window_name, s, step=SUPPORT_STEP,
+                             max_factor=SUPPORT_MAX_FACTOR):
+    """Smallest factor f = step**k (k >= 1, f <= ``max_factor``) such that supports ``a * f`` give a
+    regular, well-conditioned moment matrix at *every* point of ``points`` (m, 2), or None.
 
     Every point is tested, not only the worst one: scaling the support to fix one point can leave
-    another one singular (a plate corner and its neighbour need different factors)."""
-    for factor in step ** np.arange(1, tries + 1):
+    another one singular (a plate corner and its neighbour need different factors). The search is a
+    galloping one, k = 1, 2, 4, 8, ... to the first factor that works, then bisection on k between it
+    and the last that failed: about 2 log2(k) evaluations (14 to reach 1000x), each linear in the
+    point-node pairs, instead of k. It assumes that a larger support does not break a point a
+    smaller one fixed (more neighbours in the same window), and it stops (None) at a factor whose
+    supports cover the node set's extent (larger ones add no neighbour) or would make more than
+    ``SUPPORT_MAX_PAIRS`` point-node pairs."""
+    points, nodes, a = np.asarray(points, float), np.asarray(nodes, float), np.asarray(a, float)
+    k_max = int(np.floor(np.log(max_factor) / np.log(step) + 1e-9))
+    extent = float(np.ptp(np.vstack([points, nodes]), axis=0).max()) or 1.0
+    a_min = float(np.min(a)) if np.size(a) else 1.0
+    dim = nodes.shape[1]
+    density = len(nodes) / max(extent**dim, 1e-300)  # nodes per unit area (volume), roughly
+
+    def works(k: int) -> bool | None:
+        factor = step**k
         scaled = a * factor
-        _, _, cond = _evaluate(points, nodes, scaled, find_pairs(points, nodes, scaled), order,
-                               window_name, False, s)
-        if np.all(cond <= COND_LIMIT):
-            return float(factor)
-    return None
+        pairs = len(points) * min(len(nodes), density * (2 * float(np.max(scaled)))**dim)
+        if pairs > SUPPORT_MAX_PAIRS:
+            return None
+        _, _, cond = _evaluate(points, nodes, scaled, find_pairs(points, nodes, scaled), order, window_name, False, s)
+        return bool(np.all(cond <= COND_LIMIT))
+
+    last_bad, k, hi = 0, 1, None
+    while k <= k_max:
+        ok = works(k)
+        if ok is None:
+            return None
+        if ok:
+            hi = k
+            break
+        last_bad = k
+        if a_min * step**k > 2 * extent:  # the supports already cover every node: nothing more to gain
+            return None
+        k = min(2 * k, k_max) if k < k_max else k_max + 1
+    if hi is None:
+        return None
+    lo = last_bad  # fails (or 0: the given supports, known to fail)
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        ok = works(mid)
+        if ok:
+            hi = mid
+        else:
+            lo = mid
+    return float(step**hi)
 
 
 class SingularMomentError(SolveError):
     """A singular or badly conditioned moment matrix. ``diagnosis`` names the point, its
     neighbour count and condition number; ``factor`` is the smallest support scaling that makes
-    every point of the set regular (None if none up to 1.05**59 does)."""
+    every point of the set regular (None if none up to SUPPORT_MAX_FACTOR = 1000x does)."""
 
     def __init__(self, diagnosis: str, factor: float | None):
         self.diagnosis, self.factor = diagnosis, factor
