@@ -231,3 +231,22 @@ def test_no_breaking_variant_is_compiled_in_without_the_fracture_effect(monkeypa
         bad = run_scene(scene_from_dict(scene(model, material, {"dynamics": {"t_end": 2.0},
                                                                  "fracture": {"G0": 1e-5}})))
         assert bad["status"] == "failed" and "bond-breaking code ran" in bad["error"]
+
+
+def test_a_model_that_leaves_an_abstract_method_is_refused_at_registration():
+    from meshverify.pd.models import PDModel, register_model
+    from meshverify.pd.pmb import BondBased
+
+    class NoStiffness(PDModel):
+        name = "no_stiffness"
+
+        @classmethod
+        def build(cls, material, lattice):
+            return cls({})
+
+        def forces(self, x, u, state):
+            return state.f, state.w
+
+    with pytest.raises(TypeError, match="'no_stiffness' does not implement stiffness"):
+        register_model(NoStiffness)
+    assert not BondBased.__abstractmethods__  # the built-ins implement all three

@@ -58,6 +58,7 @@ makes the PMB kernel 2.3 times slower at 1e7 bonds).
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from importlib import import_module
 from typing import Any, ClassVar, Protocol
@@ -222,7 +223,7 @@ class ForceState:
 
 
 # ---- the model interface and its registry -------------------------------------------------------
-class PDModel:
+class PDModel(ABC):
     """A peridynamic material model: its parameters and every answer a solver needs from it.
 
     Class attributes: ``name`` (the ``method.model`` value), ``label`` (for messages), ``description``
@@ -252,30 +253,30 @@ class PDModel:
                              f"({cls.label} is implemented in {dims})", f"is not available in {material.dim}D")
 
     @classmethod
+    @abstractmethod
     def build(cls, material: PDMaterial, lattice: Lattice) -> PDModel:
         """The model with its parameters for this material and lattice."""
-        raise NotImplementedError
 
     # -- nonlinear forces --
     def new_state(self, bonds: BondFamily, dim: int, breaking: Breaking | None = None) -> ForceState:
         """Work arrays of ``forces`` for kernel dimension ``dim`` (2 or 3)."""
         return ForceState.of(bonds, dim, breaking)
 
+    @abstractmethod
     def forces(self, x: np.ndarray, u: np.ndarray, state: ForceState) -> tuple[np.ndarray, np.ndarray]:
         """Force density f (n, d) and strain energy density w (n,) at displacement u (n, d), d = 2 | 3
         (x, u C-contiguous); with ``state.breaking`` bonds past s0 break first. Returns state.f, state.w."""
-        raise NotImplementedError
 
     def fields(self, state: ForceState) -> dict[str, np.ndarray]:
         """Output fields (n,) of the last ``forces`` evaluation (LPS: the dilatation)."""
         return {}
 
     # -- linearised --
+    @abstractmethod
     def stiffness(self, x: np.ndarray, bonds: BondFamily, volume: np.ndarray,
                   intact: np.ndarray | None = None) -> sp.csr_matrix:
         """Linearised stiffness K (n dim, n dim), forces V_i f_i = -K u for small u; ``intact``: mask
         (nb,) of the bonds still there (default all)."""
-        raise NotImplementedError
 
     def linear_fields(self, x: np.ndarray, bonds: BondFamily, u: np.ndarray) -> dict[str, np.ndarray]:
         """Output fields (n,) of a static (linearised) solution u (n, ncomp)."""
@@ -316,7 +317,13 @@ _BUILTIN = ("meshverify.pd.pmb", "meshverify.pd.lps")
 
 
 def register_model(cls: type[PDModel]) -> type[PDModel]:
-    """Make ``cls`` available as ``method.model = cls.name`` (usable as a class decorator)."""
+    """Make ``cls`` available as ``method.model = cls.name`` (usable as a class decorator); a class
+    that leaves an abstract method (build, forces, stiffness) unimplemented is refused here, at
+    registration, not at the first run that needs it."""
+    missing = sorted(getattr(cls, "__abstractmethods__", ()))
+    if missing:
+        raise TypeError(f"peridynamic model {getattr(cls, 'name', cls.__name__)!r} does not implement "
+                        f"{', '.join(missing)} (abstract in PDModel)")
     _MODELS[cls.name] = cls
     return cls
 
