@@ -218,6 +218,15 @@ class TaylorBar(Problem):
                 return float("nan")
             return float((np.asarray(h["balance"])[-1] - np.asarray(h["balance"])[0]) / E0)
 
+        def indicator(s):
+            # the same measure for every method: the solution's displacements at its own nodes or
+            # particles against a linear fit to their neighbours, at the layout's median spacing
+            from scipy.spatial import cKDTree
+
+            X = np.asarray(s.nodes, float)[:, :2]
+            d, _ = cKDTree(X).query(X, k=2)
+            return spurious_mode_indicator(X, np.asarray(s.values, float)[:, :2], float(np.median(d[:, 1])))
+
         def eps_max(s):
             f = getattr(s, "fields", {})
             info = getattr(s, "info", {}) or {}
@@ -248,8 +257,11 @@ class TaylorBar(Problem):
                      requires=wall),
             Quantity("energy_balance", 0.0, balance, "(H(t_end) - H(0)) / E0, H = K + U - W_ext - W_bc - W_c",
                      "conservation", requires=("dynamics",), tolerates=("contact", "plasticity")),
+            Quantity("spurious_mode_indicator", None, indicator,
+                     "relative rms of u_I minus a linear fit to its neighbours' u (order 1: checkerboard modes)",
+                     "", requires=("dynamics",), tolerates=("contact", "plasticity")),
         ]
         if not self.axisymmetric:  # the plane-strain half plate: no independent reference, values only
-            quantities = [q if q.name == "energy_balance" else replace(q, reference=None, source="")
-                          for q in quantities]
+            quantities = [q if q.name in ("energy_balance", "spurious_mode_indicator") else
+                          replace(q, reference=None, source="") for q in quantities]
         return quantities
