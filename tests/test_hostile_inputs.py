@@ -427,3 +427,39 @@ def test_modes_says_what_its_numbers_mean_and_gives_a_verdict(cli, tmp_path):
     g1.write_text(scene.read_text().replace('integration = "dni"', 'integration = "gauss"\norder = 1'))
     code, out, _ = cli("modes", g1)
     assert "verdict          UNSTABLE: 3 pattern(s) with r < 1e-06 (r_min = 7.81e-08)" in out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_interrupting_a_study_stops_its_workers_at_once(tmp_path, sig):
+    """Ctrl-C (SIGINT) or kill (SIGTERM) of a 2-worker study: exit 130 within seconds, and no worker
+    process left computing (issue 15, item 6)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    study = tmp_path / "k.toml"
+    study.write_text('name = "k"\nkind = "run"\nnorms = []\nerror_levels = []\n[base]\n'
+                     'problem = { name = "taylor_bar" }\nnodes = { kind = "grid", spacing = 0.64e-3 }\n'
+                     'method = { name = "fem", element = "Q1" }\noutputs = { norms = [], vtu = false }\n'
+                     'effects = { dynamics = { cfl = 0.9 }, plasticity = { yield_stress = 0.4e9, hardening = 0.1e9 }, '
+                     'contact = { point = [0.0, 0.0], normal = [0.0, 1.0] } }\n'
+                     '[sweep]\nproduct = { "effects.dynamics.t_end" = [40e-6, 50e-6, 60e-6, 70e-6] }\n')
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "meshverify", "study", str(study), "--out", str(out), "--jobs", "2",
+                             "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not list(out.glob("runs/*/.worker")) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    workers = [int(p.read_text()) for p in out.glob("runs/*/.worker")]
+    assert workers, "no run started"
+    t0 = time.monotonic()
+    os.kill(proc.pid, getattr(signal, sig))
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in err and time.monotonic() - t0 < 10
+    time.sleep(0.5)
+    for pid in workers:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)

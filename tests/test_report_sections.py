@@ -112,3 +112,29 @@ def test_sph_plate_shows_the_tip_displacement_history(rendered: dict):
     assert "## Time histories" in md and "## Convergence" not in md
     # the period has a reference over four levels: its error is timed
     assert "### Time to reach an error level" in md and "| sph-tl | period |" in md
+    # each method is read against the FEM Newmark transient, drawn in its panel
+    assert "grey dashed in every other panel: fem-P2 h = 5.00e-04 (reference), the reference transient" in md
+
+
+def test_taylor_report_tabulates_time_memory_and_the_spurious_mode_indicator(rendered: dict):
+    md = _get(rendered, "taylor_bar")["md"]
+    assert "### Time and memory per run" in md and "| peak memory [MB] |" in md
+    table = md.split("### Time and memory per run")[1].split("###")[0]
+    assert sum(line.startswith("| rkpm-") or line.startswith("| fem-") for line in table.splitlines()) == 15
+    assert "spurious_mode_indicator" in md and "## Final state" in md
+
+
+def test_cost_report_opens_with_time_and_memory_to_each_accuracy(rendered: dict):
+    """The headline (issue 12, item 6): per label the t_solution and the memory to 1e-2, 1e-3 and
+    1e-4 energy error, the ratio to the fastest (1.00 for exactly one label at each reached level),
+    and error against memory beside error against time."""
+    res = _get(rendered, "cost_of_accuracy")
+    md = res["md"]
+    head = md.split("### Headline: what each accuracy costs")[1].split("\n\n![")[0]
+    assert "| t_solution to 1.00e-04 [s] | x fastest | memory to 1.00e-04 [MB] |" in head
+    rows = [line.split(" | ") for line in head.splitlines() if line.startswith("| fem-") or line.startswith("| rkpm-")]
+    assert len(rows) == 7
+    for k in range(3):  # each level: the fastest label that reaches it has ratio 1.00
+        ratios = [r[2 + 3 * k] for r in rows if r[2 + 3 * k] != "-"]
+        assert ratios.count("1.00") == 1 and all(float(x) >= 1.0 for x in ratios)
+    assert {"memory_energy.png", "cost_energy.png"} <= {p.name for p in res["figures"]}

@@ -677,10 +677,30 @@ def _feedback(args: argparse.Namespace) -> dict[str, str | None]:
     return saved
 
 
+def _terminate_as_interrupt():
+    """SIGTERM (``kill``, a batch scheduler's stop) takes the Ctrl-C path: pending runs are cancelled
+    and the worker processes stopped, instead of the parent dying and leaving them computing.
+    Returns the previous handler (restored when the command returns), or None."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    try:
+        return signal.signal(signal.SIGTERM, interrupt)
+    except (ValueError, OSError):  # not settable here (an embedding host)
+        return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     saved = _feedback(args)
+    previous_term = _terminate_as_interrupt()
     try:
         return int(args.func(args))
     except MeshverifyError as exc:
@@ -690,6 +710,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return 130
     finally:
+        if previous_term is not None:
+            import signal
+
+            signal.signal(signal.SIGTERM, previous_term)
         for name, value in saved.items():  # an in-process caller (tests, notebooks) gets its environment back
             if value is None:
                 os.environ.pop(name, None)

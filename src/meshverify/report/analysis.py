@@ -235,9 +235,22 @@ def cost_column(df: pd.DataFrame) -> str:
     return "t_total"
 
 
-def cost_table(df: pd.DataFrame, norms: Iterable[str], levels: Iterable[float]) -> pd.DataFrame:
+#: the memory a run added to its process (MB): peak resident set minus the resident set at its start
+MEMORY_COLUMN = "mem_added_mb"
+
+
+def with_memory(df: pd.DataFrame) -> pd.DataFrame:
+    """``df`` with ``MEMORY_COLUMN`` = peak_rss_mb - rss_start_mb where both were recorded (NaN
+    else): what the run itself added to its process's resident memory, without the interpreter and
+    libraries that every run shares."""
+    if "peak_rss_mb" not in df.columns or "rss_start_mb" not in df.columns:
+        return df.assign(**{MEMORY_COLUMN: np.nan})
+    return df.assign(**{MEMORY_COLUMN: _num(df, "peak_rss_mb") - _num(df, "rss_start_mb")})
+
+
+def cost_table(df: pd.DataFrame, norms: Iterable[str], levels: Iterable[float], cost: str | None = None) -> pd.DataFrame:
     """Time each curve needs to reach each error level (``time_to_reach`` on err_<norm> against
-    ``cost_column(df)``: t_solution where recorded).
+    ``cost_column(df)``: t_solution where recorded; or against the column ``cost``, e.g. the memory).
 
     One row per (curve, norm) with columns curve, norm, err_min, err_max, t_min, t_max and one column
     per level named by ``repr(level)`` holding the time (NaN = not reached), plus ``above_<level>``
@@ -252,7 +265,7 @@ def cost_table(df: pd.DataFrame, norms: Iterable[str], levels: Iterable[float]) 
     keys = curve_key(ok)
     for curve in sorted(keys.unique()):
         rows = ok[keys == curve]
-        t = _num(rows, cost_column(ok))
+        t = _num(rows, cost or cost_column(ok))
         for norm in norms:
             e = _num(rows, f"err_{norm}")
             keep = np.isfinite(t) & np.isfinite(e) & (t > 0) & (e > 0)

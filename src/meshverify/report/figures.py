@@ -293,8 +293,11 @@ def probe_figure(
     path: Path,
     colour: Mapping[str, Any],
     log: bool = False,
+    reference: tuple[str, np.ndarray, np.ndarray] | None = None,
 ) -> Path:
     """Time history of one probe of explicit runs. ``panels[curve] = [(run name, t, values), ...]``.
+    ``reference``: (name, t, values) of the FEM reference's finest run, drawn grey and dashed in the
+    panel of every other curve, so each method is read against the reference transient.
 
     When every curve has a single run, all runs share one axes (one colour per curve); otherwise one
     panel per curve with one line per run (its refinement level). ``log``: logarithmic value axis
@@ -316,6 +319,9 @@ def probe_figure(
                     ls="-" if single or j == len(runs) - 1 else (0, (4, 1.5)))
         if not single:
             ax.set_title(name, fontsize=9)
+            if reference is not None and name != reference[0].split(" ")[0]:
+                ax.plot(reference[1], reference[2], color="0.45", lw=1.0, ls=(0, (2, 1.5)),
+                        label=reference[0], zorder=1)
     for ax in dict.fromkeys(axes.values()):
         if log:
             ax.set_yscale("log")

@@ -38,11 +38,13 @@ from ..atomic import atomic_path
 from ..norms import PATCH_TOL
 from . import figures as figs
 from .analysis import (
+    MEMORY_COLUMN,
     PHASES,
     RATE_TOLERANCE,
     cost_column,
     cost_table,
     curve_key,
+    with_memory,
     finest_rows,
     fit_slope,
     n_levels,
@@ -455,6 +457,8 @@ def _cost(ctx: _Ctx) -> None:
             "without error norms, quantities, output and compilation)" if tc == "t_solution" else
             "total time per run t_total (this table has no t_solution: it includes the verification)")
     doc.para(f"Cost is the {what}, in seconds.")
+    _memory_cost(ctx, [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()],
+                 _levels(ctx), ctx.colour())
     if tc == "t_solution" and (_num(ok, "t_verify") > 0).any():
         doc.para("What verifying costs, per label at its finest run (t_verify: error norms, quantities, output "
                  "fields), next to what the solution costs:")
@@ -517,6 +521,50 @@ def _cost(ctx: _Ctx) -> None:
     doc.table(["label", "h", "n_dof", *[f"{p} [s]" for p in PHASES], "other [s]", "total [s]"],
               [[r["curve"], fmt(r["h"]), fmt_int(r["n_dof"]), *[fmt(r[p]) for p in PHASES], fmt(r["other"]),
                 fmt(r["total"])] for _, r in phases.iterrows()])
+
+
+def _memory_cost(ctx: _Ctx, norms: list[str], levels: list[float], colour) -> None:
+    """Sub-sections where the runs recorded their memory: the headline (time and memory each label
+    needs to reach each error level in the first norm, with the ratio to the fastest label), error
+    against memory, and the memory to reach each level (interpolated as the time is)."""
+    ok = with_memory(ctx.ok)
+    mem = _num(ok, MEMORY_COLUMN)
+    if not norms or not (np.isfinite(mem) & (mem > 0)).any():
+        return
+    doc, tc = ctx.doc, cost_column(ok)
+    norm = norms[0]
+    if levels:
+        times = cost_table(ok, [norm], levels)
+        memory = cost_table(ok, [norm], levels, cost=MEMORY_COLUMN)
+        if len(times):
+            doc.heading("Headline: what each accuracy costs", 3)
+            doc.para(f"For each label, the {tc} [s] and the memory its run added to the process [MB] needed "
+                     f"to reach each relative {norm} error, interpolated along its own curve (log-log between "
+                     "neighbouring levels), and the time over the fastest label's at that level. \"-\": not "
+                     "reached (finest run above it) or above the range (cheapest run already below it).")
+            fastest = {lv: np.nanmin(times[repr(lv)].to_numpy(float)) if np.isfinite(times[repr(lv)]).any()
+                       else np.nan for lv in levels}
+            mem_by = memory.set_index("curve") if len(memory) else None
+            rows = []
+            for _, r in times.iterrows():
+                row = [r["curve"]]
+                for lv in levels:
+                    t = float(r[repr(lv)])
+                    m = float(mem_by.loc[r["curve"], repr(lv)]) if mem_by is not None and r["curve"] in mem_by.index \
+                        else float("nan")
+                    ratio = t / fastest[lv] if np.isfinite(t) and fastest[lv] > 0 else float("nan")
+                    row += [fmt(t) if np.isfinite(t) else "-", f"{ratio:.2f}" if np.isfinite(ratio) else "-",
+                            fmt(m) if np.isfinite(m) else "-"]
+                rows.append(row)
+            doc.table(["label", *[h for lv in levels for h in (f"{tc} to {fmt(lv)} [s]", "x fastest",
+                                                               f"memory to {fmt(lv)} [MB]")]], rows)
+    for n in norms:
+        curves = _curves(ok, {"t_total": MEMORY_COLUMN, "err": f"err_{n}", "h": "h"})
+        if not any(len(d[(d["t_total"] > 0) & (d["err"] > 0)]) for d in curves.values()):
+            continue
+        path = figs.cost_figure(curves, n, ctx.figdir / f"memory_{n}.png", colour,
+                                xlabel="memory added by the run [MB] (peak resident set minus its start)")
+        ctx.figure(path, f"{n} error against the memory each run added; ringed points form the Pareto front")
 
 
 def _time_and_memory(ctx: _Ctx) -> None:
@@ -858,12 +906,20 @@ def _histories(ctx: _Ctx) -> None:
             continue
         log = bool(np.all(values > 0) and values.max() >= 10 * values.min())
         name = re.sub(r"[^A-Za-z0-9_.-]+", "_", probe)
-        path = figs.probe_figure(panels, probe, ctx.figdir / f"history_{name}.png", colour, log=log)
+        ref_curve = next((c for c in panels if c.startswith("fem")), None)  # the FEM reference's transient
+        reference = None
+        if ref_curve is not None and len(panels) > 1:
+            _, t_ref, y_ref = panels[ref_curve][-1]  # its finest run
+            reference = (f"{ref_curve} {panels[ref_curve][-1][0]} (reference)", t_ref, y_ref)
+        path = figs.probe_figure(panels, probe, ctx.figdir / f"history_{name}.png", colour, log=log,
+                                 reference=reference)
         one = all(len(v) == 1 for v in panels.values())
         ctx.figure(path, f"{probe} against t, " + ("one line per run" if one else "one panel per label, one line "
                                                    "per level (finest solid)")
                    + (", log axis: exponential growth is a straight line, the growth factor its last value over "
-                      "its first" if log else ""))
+                      "its first" if log else "")
+                   + (f"; grey dashed in every other panel: {reference[0]}, the reference transient"
+                      if reference is not None and not one else ""))
     energies = {c: (f"h = {fmt(runs[c][-1][0])}", runs[c][-1][1]) for c in curves
                 if any(k in runs[c][-1][1] for k in figs.ENERGIES)}
     if energies:
