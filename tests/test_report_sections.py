@@ -138,3 +138,17 @@ def test_cost_report_opens_with_time_and_memory_to_each_accuracy(rendered: dict)
         ratios = [r[2 + 3 * k] for r in rows if r[2 + 3 * k] != "-"]
         assert ratios.count("1.00") == 1 and all(float(x) >= 1.0 for x in ratios)
     assert {"memory_energy.png", "cost_energy.png"} <= {p.name for p in res["figures"]}
+
+
+def test_a_fracture_study_shows_its_damage_maps(tmp_path):
+    """PD fracture studies carry the damage map of each run (issue 16, item 8)."""
+    from meshverify.studies import run_study, study_from_dict
+
+    study = study_from_dict({"name": "crack", "base": "scenes/pd/plate_center_crack.toml",
+                             "sweep": {"product": {"nodes.spacing": [0.05]}}},
+                            root=Path(__file__).resolve().parents[1])
+    run_study(study, tmp_path, progress=False)
+    res = render_report(tmp_path)
+    md = res["markdown"].read_text()
+    assert "## Damage" in md and "damage.png" in md
+    assert (tmp_path / md.split("## Damage")[1].split("](")[1].split(")")[0]).is_file()

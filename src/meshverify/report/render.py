@@ -135,7 +135,7 @@ def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> d
 
     kind = study.get("kind") or _infer_kind(df)
     sections: dict[str, list[Callable[[_Ctx], None]]] = {
-        "run": [_convergence, _cost, _quantities, _richardson, _histories, _final_state],
+        "run": [_convergence, _cost, _quantities, _richardson, _histories, _final_state, _damage_maps],
         "patch": [_patch],
         "modes": [_modes],
     }
@@ -933,6 +933,25 @@ def _series(history: dict[str, Any], key: str) -> np.ndarray | None:
         return np.asarray(history[key], dtype=float)
     except (KeyError, TypeError, ValueError):
         return None
+
+
+def _damage_maps(ctx: _Ctx) -> None:
+    """Section (fracture runs): the damage map each run drew (runs/<run_id>/damage.png: the share of
+    broken bonds per particle), of every run in a small study, else of each label's finest run."""
+    ok = ctx.ok
+    if ok.empty or "run_id" not in ok.columns:
+        return
+    rows = ok.assign(curve=curve_key(ok)).sort_values(["curve", "h"], ascending=[True, False]) if len(ok) <= 12 \
+        else finest_rows(ok)
+    maps = [(r, ctx.out / "runs" / str(r["run_id"]) / "damage.png") for _, r in rows.iterrows()]
+    maps = [(r, p) for r, p in maps if p.is_file()]
+    if not maps:
+        return
+    ctx.doc.heading("Damage")
+    ctx.doc.para("Damage of the fracture runs at their end: the share of each particle's bonds that broke "
+                 "(0: intact, 1: all broken), as each run drew it.")
+    for r, path in maps:
+        ctx.doc.figure(path, f"{r['curve']}, h = {fmt(_float(r.get('h'), float('nan')))}: damage")
 
 
 def _final_state(ctx: _Ctx) -> None:
