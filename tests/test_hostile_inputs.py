@@ -16,6 +16,38 @@ from meshverify.errors import SceneError
 ROOT = Path(__file__).parent.parent
 SCENE = str(ROOT / "scenes" / "fem" / "poisson_sine.toml")
 
+#: every case of this module runs under these bounds: a hang or a blow-up fails the case
+CASE_SECONDS = 120
+CASE_EXTRA_MEMORY_GB = 6
+
+
+@pytest.fixture(autouse=True)
+def bounded_case():
+    """A per-case timeout (SIGALRM) and an address-space cap of the current size plus
+    CASE_EXTRA_MEMORY_GB (RLIMIT_AS), both restored after the case; Unix only."""
+    import resource
+    import signal
+
+    def timeout(signum, frame):
+        raise TimeoutError(f"the case ran longer than {CASE_SECONDS} s")
+
+    previous = signal.signal(signal.SIGALRM, timeout)
+    signal.alarm(CASE_SECONDS)
+    limits = resource.getrlimit(resource.RLIMIT_AS)
+    try:
+        size = int(Path("/proc/self/statm").read_text().split()[0]) * resource.getpagesize()
+        cap = size + int(CASE_EXTRA_MEMORY_GB * 2**30)
+        if limits[1] == resource.RLIM_INFINITY or cap < limits[1]:
+            resource.setrlimit(resource.RLIMIT_AS, (cap, limits[1]))
+    except (OSError, ValueError):
+        pass
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+        resource.setrlimit(resource.RLIMIT_AS, limits)
+
 
 @pytest.mark.parametrize(("args", "fragment"), [
     (["run", SCENE, "--out", ""], "error: --out = '' is empty"),
