@@ -117,3 +117,28 @@ def test_a_run_records_its_peak_memory():
     cost = run_scene(scene_from_dict({"problem": {"name": "poisson_sine"}, "method": {"name": "fem"},
                                       "nodes": {"spacing": 0.1}, "outputs": {"vtu": False}}))["cost"]
     assert 0 < cost["rss_start_mb"] <= cost["peak_rss_mb"] < 4096
+
+
+def test_rkpm_under_gravity_bends_the_beam_as_fem_does():
+    """The gravity effect in RKPM, numerically (issue 11, item 7): the Timoshenko cantilever (P = 0)
+    under its own weight rho g = 1000 per unit volume sags at the tip by the FEM P2 amount within 1 %
+    (measured at h = 0.75: SCNI +0.43 %, Gauss +0.02 %, MSCNI +0.14 %), and FEM P2 agrees with beam
+    theory, w L^4 / (8 E I) + w L^2 / (2 kappa G A) = 1.843 + 0.120 = 1.963 (w = rho g D, kappa = 5/6),
+    within 1 % (measured 1.951: the problem's end support is not an ideal clamp)."""
+    from meshverify.loader import scene_from_dict
+    from meshverify.run import run_scene_with_solution
+
+    def tip(method: dict) -> float:
+        record, solution = run_scene_with_solution(scene_from_dict({
+            "problem": {"name": "timoshenko_beam", "P": 0.0}, "method": method,
+            "material": {"E": 3.0e7, "nu": 0.3, "rho": 1.0, "plane": "stress"}, "nodes": {"spacing": 0.75},
+            "effects": {"gravity": {"g": [0.0, -1000.0]}}, "outputs": {"vtu": False}}))
+        assert record["status"] == "ok" and record["effects"] == ["gravity"]
+        return float(solution.evaluate(np.array([[48.0, 0.0]]))[0, 1])
+
+    fem = tip({"name": "fem", "element": "P2"})
+    E, nu, L, D, w = 3.0e7, 0.3, 48.0, 12.0, 1000.0 * 12.0
+    theory = w * L**4 / (8 * E * D**3 / 12) + w * L**2 / (2 * 5 / 6 * E / (2 * (1 + nu)) * D)
+    assert abs(-fem / theory - 1) < 0.01
+    for integration in ("scni", "gauss", "mscni"):
+        assert abs(tip({"name": "rkpm", "integration": integration}) / fem - 1) < 0.01, integration
