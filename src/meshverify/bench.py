@@ -87,8 +87,20 @@ def _run_case(case: dict) -> dict:
         "energy_error": record["errors"].get("energy"),
         "timings": record["timings"],
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "direct_solver": "pardiso" if have_pardiso() else "superlu",
+        "direct_solver": _solver_used(case["method"], record["n_dof"] or 0, have_pardiso()),
     }
+
+
+def _solver_used(method: dict, n_dof: int, pardiso: bool) -> str:
+    """The linear solver the method's ``solver`` option selects at this size: an explicit choice as
+    given; "auto" is AMG-CG from 1e6 unknowns, else PARDISO for RKPM when installed, else SuperLU
+    (the FEM reference's direct solver is always SuperLU)."""
+    choice = method.get("solver", "auto")
+    if choice != "auto":
+        return "superlu" if choice == "direct" else str(choice)
+    if n_dof >= 1_000_000:
+        return "amg"
+    return "pardiso" if pardiso and method.get("name") == "rkpm" else "superlu"
 
 
 def run_bench(cases: list[dict], progress: Callable[[int, int, dict], None] | None = None) -> list[dict[str, Any]]:
@@ -120,7 +132,7 @@ def _ratios(rows: list[dict]) -> None:
 
 def format_bench(rows: list[dict]) -> str:
     head = (f"{'case':12s} {'nodes':>8s} {'dofs':>8s} {'neighb':>7s} {'shape':>7s} {'assem':>7s} {'solve':>7s} "
-            f"{'total':>7s} {'asm/P2':>7s} {'tot/P2':>7s} {'MB':>6s} {'energy err':>10s}")
+            f"{'total':>7s} {'asm/P2':>7s} {'tot/P2':>7s} {'MB':>6s} {'energy err':>10s} {'solver':>8s}")
     lines = [head, "-" * len(head)]
     for r in rows:
         if r["status"] != "ok":
@@ -132,7 +144,7 @@ def format_bench(rows: list[dict]) -> str:
             f"{r['label']:12s} {r['n_nodes']:8d} {r['n_dof']:8d} {t.get('neighbors', 0):7.2f} {t.get('shape', 0):7.2f} "
             f"{t.get('assemble', 0):7.2f} {t.get('solve', 0):7.2f} {solve_asm:7.2f} "
             f"{r.get('assembly_vs_p2') or float('nan'):7.2f} {r.get('total_vs_p2') or float('nan'):7.2f} "
-            f"{r['max_rss_mb']:6.0f} {r['energy_error'] or float('nan'):10.2e}"
+            f"{r['max_rss_mb']:6.0f} {r['energy_error'] or float('nan'):10.2e} {r.get('direct_solver', '-'):>8s}"
         )
     return "\n".join(lines)
 
