@@ -215,3 +215,23 @@ def test_a_study_file_given_to_run_and_a_scene_given_to_study_say_so(tmp_path, c
     assert code == 2 and "is a study file (it has [base] or [sweep]): run it with `meshverify study" in err
     code, _, err = cli("study", root / "scenes" / "fem" / "poisson_sine.toml", "--out", tmp_path / "o")
     assert code == 2 and "is a scene file: run it with `meshverify run" in err
+
+
+@pytest.mark.slow
+def test_parallel_workers_share_the_cores(tmp_path, cli):
+    """A 2-job study gives each worker cores // 2 threads (at least 1), so 2 workers never run 2
+    threads each on 2 cores (the FEM explicit record says how many its kernels used)."""
+    import json
+    import os
+
+    study = tmp_path / "t.toml"
+    study.write_text('name = "t"\nkind = "run"\nnorms = []\nerror_levels = []\n[base]\n'
+                     'problem = { name = "taylor_bar" }\nnodes = { kind = "grid", spacing = 0.64e-3 }\n'
+                     'method = { name = "fem", element = "Q1" }\noutputs = { norms = [], vtu = false }\n'
+                     'effects = { dynamics = { cfl = 0.9 }, contact = { point = [0.0, 0.0], normal = [0.0, 1.0] } }\n'
+                     '[sweep]\nproduct = { "effects.dynamics.t_end" = [1e-6, 2e-6] }\n')
+    before = os.environ.get("NUMBA_NUM_THREADS")
+    assert cli("study", study, "--out", tmp_path / "o", "--jobs", "2", "--no-progress", "--no-report")[0] == 0
+    assert os.environ.get("NUMBA_NUM_THREADS") == before  # the environment is given back
+    threads = [json.loads(p.read_text())["dynamics"]["threads"] for p in (tmp_path / "o").glob("runs/*/result.json")]
+    assert len(threads) == 2 and all(1 <= t <= max(1, (os.cpu_count() or 1) // 2) for t in threads)

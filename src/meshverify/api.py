@@ -129,7 +129,10 @@ def study(study: str | Path | Mapping[str, Any], out: str | Path, quick: bool = 
         raise SceneError("jobs", jobs, "a positive integer", "is not a positive integer")
     s = (study_from_dict(dict(study), quick=quick) if isinstance(study, Mapping)
          else load_study(study, quick=quick))
-    summary = run_study(s, out, jobs=jobs, force=force, progress=progress)
+    from .feedback import threads_per_worker
+
+    with threads_per_worker(jobs):  # jobs x threads <= cores
+        summary = run_study(s, out, jobs=jobs, force=force, progress=progress)
     if report:
         from .report import render_report
 

@@ -421,9 +421,12 @@ def _cmd_study(args: argparse.Namespace) -> int:
     study = load_study(args.study, quick=args.quick)
     print(f"study    {study.name}: {len(study.runs)} runs ({study.kind})" +
           (f"; {study.duration}" if study.duration else ""), file=sys.stderr)
-    summary = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, force=args.force,
-                        progress=not args.no_progress, command="meshverify " + " ".join(sys.argv[1:]),
-                        retry_failed=not args.no_retry_failed)
+    from .feedback import threads_per_worker
+
+    with threads_per_worker(args.jobs):  # jobs x threads <= cores
+        summary = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, force=args.force,
+                            progress=not args.no_progress, command="meshverify " + " ".join(sys.argv[1:]),
+                            retry_failed=not args.no_retry_failed)
     print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
           f"wrote {args.out}/results.parquet")
     failed_runs = [f"failed run   {r['label']} {r['run_id']}: {r['error']}"

@@ -1,10 +1,17 @@
-"""Feedback on long work: the one progress-bar rule and the package logger.
+"""Feedback on long work and its share of the machine: the one progress-bar rule, the package
+logger, and the threads of parallel workers.
 
 ``progress_bar(total, desc)`` is a tqdm bar on stderr when it helps: by default only when stderr is
 a terminal (and ``total`` reaches ``min_total``), always with ``MESHVERIFY_PROGRESS=1`` (the command
 line's ``--progress``, for batch logs: the bar then refreshes at most every 10 s), never with
 ``MESHVERIFY_PROGRESS=0`` (``-q``) or ``quiet=True``. ``log`` is the ``meshverify`` logger: a run
 logs one INFO line per phase with its time (``meshverify -v``).
+
+``threads_per_worker(jobs)``: while a study runs ``jobs`` worker processes, each worker's compiled
+kernels (numba) and BLAS get cores // jobs threads, so jobs x threads never exceeds the cores. Without
+it each worker chose its threads from the load average when its run began, and two workers could run
+two threads each on 2 cores: a parallel region then waits for descheduled threads (measured: the
+20 x 200 Taylor bar with RKPM Gauss took 531 s in a 2-job study against 161 s before).
 """
 
 from __future__ import annotations
@@ -12,8 +19,34 @@ from __future__ import annotations
 import logging
 import os
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 
-__all__ = ["log", "progress_bar", "progress_forced"]
+__all__ = ["log", "progress_bar", "progress_forced", "threads_per_worker"]
+
+#: the thread counts a worker process reads when it starts (numba, OpenMP, OpenBLAS, MKL)
+THREAD_VARIABLES = ("NUMBA_NUM_THREADS", "OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def threads_per_worker(jobs: int) -> Iterator[int]:
+    """Set the thread variables that worker processes started inside the block inherit to
+    max(1, cores // jobs) (those the user set are kept); restored afterwards. Yields the count."""
+    cores = os.cpu_count() or 1
+    if jobs <= 1:
+        yield cores
+        return
+    count = max(1, cores // jobs)
+    saved = {name: os.environ.get(name) for name in THREAD_VARIABLES}
+    for name in THREAD_VARIABLES:
+        if saved[name] is None:
+            os.environ[name] = str(count)
+    try:
+        yield count
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
 
 log = logging.getLogger("meshverify")
 

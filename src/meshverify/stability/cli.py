@@ -48,9 +48,12 @@ def _cmd(args: argparse.Namespace) -> int:
         raise MeshverifyError("meshverify stability needs --out DIR (or --list)")
     select_cases(_split(args.cases))  # unknown names are an input error before anything runs
     t0 = time.perf_counter()
-    table = run_suite(args.out, cases=_split(args.cases), methods=_split(args.methods), quick=args.quick,
-                      jobs=args.jobs, scheduler=args.scheduler, force=args.force, progress=not args.no_progress,
-                      command="meshverify " + " ".join(sys.argv[1:]))
+    from ..feedback import threads_per_worker
+
+    with threads_per_worker(args.jobs):  # jobs x threads <= cores
+        table = run_suite(args.out, cases=_split(args.cases), methods=_split(args.methods), quick=args.quick,
+                          jobs=args.jobs, scheduler=args.scheduler, force=args.force, progress=not args.no_progress,
+                          command="meshverify " + " ".join(sys.argv[1:]))
     print(format_matrix(table))
     counts = table["verdict"].value_counts().to_dict()
     print(f"\n{len(table)} verdicts: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in
