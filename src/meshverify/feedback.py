@@ -10,8 +10,8 @@ logs one INFO line per phase with its time (``meshverify -v``).
 ``threads_per_worker(jobs)``: while a study runs ``jobs`` worker processes, each worker's compiled
 kernels (numba) and BLAS get cores // jobs threads, so jobs x threads never exceeds the cores. Without
 it each worker chose its threads from the load average when its run began, and two workers could run
-two threads each on 2 cores: a parallel region then waits for descheduled threads (measured: the
-20 x 200 Taylor bar with RKPM Gauss took 531 s in a 2-job study against 161 s before).
+two threads each on 2 cores, where a parallel region waits for descheduled threads
+(``solid.explicit._threads`` measured 10x at load 12).
 """
 
 from __future__ import annotations
