@@ -67,6 +67,7 @@ def test_no_heading_without_content(rendered: dict, name: str):
         assert path.is_file() and path.stat().st_size > 1000
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SHIPPED)
 def test_relative_error_only_against_a_reference(rendered: dict, name: str):
     md, refs = rendered[name]["md"], _references(rendered[name]["dir"])
@@ -78,6 +79,7 @@ def test_relative_error_only_against_a_reference(rendered: dict, name: str):
             assert f"{q} rel. error" not in md
 
 
+@pytest.mark.slow
 def test_tensile_instability_shows_the_growth(rendered: dict):
     res = _get(rendered, "sph_tensile_instability")
     md = res["md"]
@@ -92,6 +94,7 @@ def test_tensile_instability_shows_the_growth(rendered: dict):
         assert absent not in md
 
 
+@pytest.mark.slow
 def test_modes_report_shows_the_lowest_modes(rendered: dict):
     res = _get(rendered, "zero_energy_modes")
     md, folder = res["md"], res["dir"]
@@ -105,6 +108,7 @@ def test_modes_report_shows_the_lowest_modes(rendered: dict):
         assert "no lowest-mode picture in the run folders" in md
 
 
+@pytest.mark.slow
 def test_sph_plate_shows_the_tip_displacement_history(rendered: dict):
     res = _get(rendered, "sph_oscillating_plate")
     md = res["md"]
@@ -116,6 +120,7 @@ def test_sph_plate_shows_the_tip_displacement_history(rendered: dict):
     assert "grey dashed in every other panel: fem-P2 h = 5.00e-04 (reference), the reference transient" in md
 
 
+@pytest.mark.slow
 def test_taylor_report_tabulates_time_memory_and_the_spurious_mode_indicator(rendered: dict):
     md = _get(rendered, "taylor_bar")["md"]
     assert "### Time and memory per run" in md and "| peak memory [MB] |" in md
@@ -124,6 +129,7 @@ def test_taylor_report_tabulates_time_memory_and_the_spurious_mode_indicator(ren
     assert "spurious_mode_indicator" in md and "## Final state" in md
 
 
+@pytest.mark.slow
 def test_cost_report_opens_with_time_and_memory_to_each_accuracy(rendered: dict):
     """The headline (issue 12, item 6): per label the t_solution and the memory to 1e-2, 1e-3 and
     1e-4 energy error, the ratio to the fastest (1.00 for exactly one label at each reached level),

@@ -73,6 +73,7 @@ def test_only_rigid_zero_modes_on_a_free_square(mode_results, integration):
         assert (r["n_zero"], r["n_rigid"], r["n_spurious"]) == (3, 3, 0)
 
 
+@pytest.mark.slow  # the 41 x 41 free square's modes: 13 s of setup
 @pytest.mark.parametrize("integration", ["dni", "scni"])
 def test_nodal_integration_stability_ratio_falls_like_h_squared(mode_results, integration):
     hs = np.array([1 / 10, 1 / 20, 1 / 40])
@@ -86,6 +87,7 @@ def test_nodal_integration_stability_ratio_falls_like_h_squared(mode_results, in
     assert mode_results[integration, 41]["oscillation_share"][0] > 0.9
 
 
+@pytest.mark.slow  # the 41 x 41 free square's modes: 13 s of setup
 def test_gauss_stays_stable_and_only_dni_over_stiffens(mode_results):
     for n in (11, 21, 41):
         assert mode_results["gauss", n]["energy_ratio_min"] > 0.9
