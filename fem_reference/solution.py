@@ -5,9 +5,12 @@ map of the mesh (affine for straight triangles, bilinear for quads, quadratic fo
 isoparametric MeshTri2 / MeshQuad2) and phi_i the reference Lagrange basis of the FE element;
 grad u_h(x) = sum_i U_{e,i} DF_e^{-T} grad_X phi_i.
 
-Point location is batched (no loop over points or elements): a KD-tree on the element centroids
-proposes candidate elements per point (3, then 12, then 48 for the few not yet found); for
-candidate rank r = 0, 1, ... the reference coordinates X = F_e^{-1}(x) of all still unlocated
+Point location is batched (no loop over points or elements): the shared neighbour search
+(``meshverify.neighbors.find_pairs``, a compiled cell list) proposes every element whose centroid
+lies within the largest centroid-to-node distance of the mesh (an element containing x always
+does; about 3.5 candidates per point on a triangulated grid); points not found there (outside a
+curved boundary's chords) get candidates from a KD-tree on the centroids (12, then 48 nearest).
+For candidate rank r = 0, 1, ... the reference coordinates X = F_e^{-1}(x) of all still unlocated
 points are computed at once (Newton on the element map, one step for affine maps) and a point is
 located when X lies in the reference element (tolerance 1e-10). Points found in no candidate (on
 or slightly outside a curved boundary that the mesh approximates by chords, or in a gap of a
@@ -27,6 +30,7 @@ from skfem import Mesh
 from skfem.assembly import Dofs
 from skfem.element import Element, ElementTriP1
 
+from meshverify.neighbors import CellList
 from meshverify.solution import Solution
 
 from .mesh import vertices
@@ -37,8 +41,8 @@ __all__ = ["FemSolution"]
 CHUNK = 100_000
 #: tolerance of the inside test in reference coordinates
 INSIDE_TOL = 1e-10
-#: candidates per point in the successive search rounds (most points are found in the first)
-K_ROUNDS = (3, 12, 48)
+#: nearest-centroid candidates per point in the KD-tree rounds after the cell-list round
+K_ROUNDS = (12, 48)
 
 
 class FemSolution(Solution):
@@ -75,7 +79,12 @@ class FemSolution(Solution):
         self._affine = isinstance(self._geo, ElementTriP1)
         self._tri = mesh.t.shape[0] == 3
         self._ref_centre = np.array([1 / 3, 1 / 3]) if self._tri else np.array([0.5, 0.5])
-        self._tree = cKDTree(mesh.doflocs[:, mesh.t].mean(axis=1).T)
+        centroids = mesh.doflocs[:, mesh.t].mean(axis=1)  # (2, nel)
+        self._centroids = np.ascontiguousarray(centroids.T)
+        #: an element containing x has its centroid within this distance of x (largest centroid-node distance)
+        self._reach = float(np.max(np.linalg.norm(self._xg - centroids[:, None, :], axis=0))) * (1 + 1e-9)
+        self._tree = cKDTree(self._centroids)
+        self._cells = CellList(self._centroids, self._reach)
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ---- Solution interface -------------------------------------------------------------
@@ -219,25 +228,35 @@ class FemSolution(Solution):
         best_t = np.zeros(m, dtype=np.int64)
         best_X = np.zeros((2, m))
         best_v = np.full(m, np.inf)
-        todo = np.arange(m)
+
+        def try_rank(pts: np.ndarray, t: np.ndarray) -> None:
+            X, ok = self._inverse(x[pts], t)
+            v = np.where(ok, self._violation(X), np.inf)
+            better = v < best_v[pts]
+            idx = pts[better]
+            best_v[idx], best_t[idx], best_X[:, idx] = v[better], t[better], X[:, better]
+
+        # round 1: every element whose centroid is within reach (cell list), rank by rank
+        pairs = self._cells.pairs(x)
+        counts = pairs.counts
+        for r in range(int(counts.max()) if m else 0):
+            pts = np.flatnonzero((counts > r) & (best_v > INSIDE_TOL))
+            if not pts.size:
+                break
+            try_rank(pts, pairs.cols[pairs.indptr[pts] + r])
+        # later rounds: nearest centroids for the few outside every element (curved boundaries)
+        todo = np.flatnonzero(best_v > INSIDE_TOL)
         start = 0
         for k in (min(k, nel) for k in K_ROUNDS):
             if not todo.size or k <= start:
                 break
-            _, cand = self._tree.query(x[todo], k=k, workers=-1)
+            _, cand = self._tree.query(x[todo], k=k)
             cand = cand.reshape(len(todo), k)
-            # loop over candidate ranks (at most K_ROUNDS[-1]), each rank batched over all points
-            for r in range(start, k):
+            for r in range(start, k):  # loop over candidate ranks, each rank batched over all points
                 sel = np.flatnonzero(best_v[todo] > INSIDE_TOL)
                 if not sel.size:
                     break
-                pts = todo[sel]
-                t = cand[sel, r]
-                X, ok = self._inverse(x[pts], t)
-                v = np.where(ok, self._violation(X), np.inf)
-                better = v < best_v[pts]
-                idx = pts[better]
-                best_v[idx], best_t[idx], best_X[:, idx] = v[better], t[better], X[:, better]
+                try_rank(todo[sel], cand[sel, r])
             todo = todo[best_v[todo] > INSIDE_TOL]
             start = k
         far = best_v > 0.5

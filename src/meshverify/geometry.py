@@ -44,17 +44,6 @@ def gauss_legendre_01(order: int) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (x + 1.0), 0.5 * w
 
 
-def _tensor_rule(n_sub: int, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Composite Gauss rule on [0,1]^2 with n_sub^2 sub-squares: (s, t, w), each of shape (nq,)."""
-    g, gw = gauss_legendre_01(order)
-    edges = np.arange(n_sub) / n_sub
-    s1 = (edges[:, None] + g[None, :] / n_sub).ravel()
-    w1 = np.tile(gw / n_sub, n_sub)
-    S, T = np.meshgrid(s1, s1, indexing="ij")
-    W = np.outer(w1, w1)
-    return S.ravel(), T.ravel(), W.ravel()
-
-
 @dataclass(frozen=True)
 class Segment:
     """Straight edge from ``p0`` to ``p1``: x(t) = p0 + t (p1 - p0), t in [0, 1]."""
@@ -279,9 +268,10 @@ class QuadDomain(Domain):
         return ns, nt
 
     def quadrature(self, h: float, order: int = 5) -> tuple[np.ndarray, np.ndarray]:
+        # ns x nt sub-cells of about h along each side (a 4:1 beam gets 4:1 counts, not max x max);
+        # order x (order + 1) points: none on a sub-cell's diagonals, where a triangle mesh's gradient jumps
         ns, nt = self.counts(h)
-        n_sub = max(ns, nt)
-        s, t, w = _tensor_rule(n_sub, order)
+        s, t, w = _cell_rule(np.linspace(0, 1, ns + 1), np.linspace(0, 1, nt + 1), order, order + 1)
         x, det = self.map(s, t)
         return x, w * det
 
@@ -354,13 +344,14 @@ class QuarterPlateWithHole(Domain):
         n_th = max(2, int(np.ceil(self.width / h)))
         levels = self.radial_levels(h)
         g, gw = gauss_legendre_01(order)
+        gt, gwt = gauss_legendre_01(order + 1)  # order x (order + 1): no point on a sub-cell's diagonals
         dt = np.diff(levels)
         xs, ws = [], []
         for lo in (0.0, np.pi / 4):
             th = lo + (np.pi / 4) * ((np.arange(n_th)[:, None] + g[None, :]) / n_th).ravel()
             wth = np.tile(gw / n_th, n_th) * (np.pi / 4)
-            t = (levels[:-1, None] + g[None, :] * dt[:, None]).ravel()
-            wt = (gw[None, :] * dt[:, None]).ravel()
+            t = (levels[:-1, None] + gt[None, :] * dt[:, None]).ravel()
+            wt = (gwt[None, :] * dt[:, None]).ravel()
             TH, T = np.meshgrid(th, t, indexing="ij")
             x, jac = self.map(TH.ravel(), T.ravel())
             xs.append(x)
@@ -394,14 +385,17 @@ class QuarterPlateWithHole(Domain):
         return x, _grid_cells(n_th, n_r)[:, ::-1]
 
 
-def _cell_rule(s_levels: np.ndarray, t_levels: np.ndarray, order: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Tensor Gauss rule on the parametric cells between the given levels: (s, t, w), shape (q,)."""
+def _cell_rule(s_levels: np.ndarray, t_levels: np.ndarray, order: int,
+               order_t: int | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Tensor Gauss rule on the parametric cells between the given levels: (s, t, w), shape (q,);
+    ``order`` points along s and ``order_t`` (default ``order``) along t."""
     g, gw = gauss_legendre_01(order)
+    gt, gwt = gauss_legendre_01(order if order_t is None else order_t)
     ds, dt = np.diff(s_levels), np.diff(t_levels)
     s = (s_levels[:-1, None] + g[None, :] * ds[:, None]).ravel()
-    t = (t_levels[:-1, None] + g[None, :] * dt[:, None]).ravel()
+    t = (t_levels[:-1, None] + gt[None, :] * dt[:, None]).ravel()
     ws = (gw[None, :] * ds[:, None]).ravel()
-    wt = (gw[None, :] * dt[:, None]).ravel()
+    wt = (gwt[None, :] * dt[:, None]).ravel()
     S, T = np.meshgrid(s, t, indexing="ij")
     return S.ravel(), T.ravel(), np.outer(ws, wt).ravel()
 

@@ -1,8 +1,15 @@
 """Error norms, the same code for every method.
 
-All Galerkin norms are computed on the domain's own fine quadrature (``Domain.quadrature(h)``:
-sub-cells of the nodal spacing h on the exact geometry, 5x5 Gauss points each), never on a method's nodes or
-cells, so two methods at the same h are measured by the same rule. With e = u - u_h:
+All Galerkin norms are computed on the domain's own fine quadrature (``Domain.quadrature(h,
+QUAD_ORDER)``: sub-cells of about the nodal spacing h along each side on the exact geometry, 8 x 9
+Gauss points each), never on a method's nodes or cells, so two methods at the same h are measured by
+the same rule. Why 8 x 9 (issue 12; `tests/test_norm_accuracy.py`, against the same rule on
+sub-cells of h/2): the RK error field is not smooth at the scale of h (the window's breaks at r = a/2
+and a), and 5 x 5 points were off by 1.1e-2 (Gauss-o4 RKPM) and 1.5e-2 (DNI) where 8 x 9 are within
+1e-4; a triangle mesh's gradient jumps across the cell diagonals, where a symmetric n x n rule puts
+n points (one-sided values: 4e-2 off for P2), while 8 x 9 puts none (P2 on the beam 1.0e-3 in energy,
+3e-3 in H1; P1 up to 1.7e-2 in energy: a jump integrated by a smooth rule; Q elements, aligned with
+the cells, to round-off). With e = u - u_h:
 
     l2      = ||e||_L2 / ||u||_L2
     h1      = |e|_H1 / |u|_H1                       (seminorm, ||grad e||_L2)
@@ -25,7 +32,8 @@ __all__ = ["integrate", "l2_norm", "error_norms", "nodal_error", "PATCH_TOL"]
 #: a patch test passes when the relative L2 and max errors are below this (round-off level)
 PATCH_TOL = 1e-10
 
-QUAD_ORDER = 5
+#: Gauss points per sub-cell along s (and QUAD_ORDER + 1 along t): see the module doc
+QUAD_ORDER = 8
 
 
 def integrate(f: Callable[[np.ndarray], np.ndarray], points: np.ndarray, weights: np.ndarray) -> float:

@@ -86,12 +86,14 @@ class Study:
     #: where a rate is expected to hold: label -> norm -> {"h_max": h, "reason": why not above it}
     asymptotic: dict[str, dict[str, dict[str, Any]]]
     source: str | None = None
+    #: timed solutions per run (kind "run"): t_solution is their minimum, the spread is recorded
+    repeat: int = 1
     runs: tuple[Run, ...] = field(default=(), compare=False)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "description": self.description, "kind": self.kind,
                 "duration": self.duration, "norms": list(self.norms), "error_levels": list(self.error_levels),
-                "expected_rates": self.expected_rates, "asymptotic": self.asymptotic,
+                "expected_rates": self.expected_rates, "asymptotic": self.asymptotic, "repeat": self.repeat,
                 "swept": sorted({*self.product, *self.zip} | ({"label"} if self.methods else set()))}
 
 
@@ -156,6 +158,7 @@ STUDY_KEYS = {
     "error_levels": Option("list[float]", [1e-2, 1e-3]), "base": Option("any", None),
     "sweep": Option("table", {}), "quick": Option("table", {}), "expected_rates": Option("table", {}),
     "asymptotic": Option("table", {}),
+    "repeat": Option("int", 1, "timed solutions per run: t_solution is their minimum (kind run)", low=1),
 }
 
 
@@ -214,7 +217,8 @@ def study_from_dict(data: dict[str, Any], source: str | None = None, quick: bool
     name = values["name"] or (Path(source).stem if source else "study")
     study = Study(name, values["description"], values["kind"], values["duration"], tuple(values["norms"]),
                   tuple(values["error_levels"]), base, tuple(methods), product, zipped,
-                  _expected_rates(values["expected_rates"]), _asymptotic(values["asymptotic"]), source)
+                  _expected_rates(values["expected_rates"]), _asymptotic(values["asymptotic"]), source,
+                  repeat=int(values["repeat"]))
     study = _with_runs(study)
     labels = {r.label for r in study.runs}
     for table in ("expected_rates", "asymptotic"):
@@ -320,20 +324,21 @@ def _warm_up(label: str, scene) -> bool:
     return True
 
 
-def run_one(kind: str, run: Run, run_dir: str) -> dict[str, Any]:
-    """Execute one run (in a worker); never raises: failures are recorded in the returned row."""
+def run_one(kind: str, run: Run, run_dir: str, repeat: int = 1) -> dict[str, Any]:
+    """Execute one run (in a worker); never raises: failures are recorded in the returned row.
+    ``repeat`` (kind "run"): the scene is solved that many times after the warm-up (``_timed``)."""
     t0 = time.perf_counter()
     out = Path(run_dir)
     marker = out / ".worker"  # which process runs it, for a parent whose pool breaks (_run_pool)
     out.mkdir(parents=True, exist_ok=True)
     marker.write_text(str(os.getpid()))
     try:
-        return _run_one(kind, run, out, t0)
+        return _run_one(kind, run, out, t0, repeat)
     finally:
         marker.unlink(missing_ok=True)
 
 
-def _run_one(kind: str, run: Run, out: Path, t0: float) -> dict[str, Any]:
+def _run_one(kind: str, run: Run, out: Path, t0: float, repeat: int = 1) -> dict[str, Any]:
     try:
         scene = scene_from_dict(run.scene)
         if kind == "modes":
@@ -351,7 +356,7 @@ def _run_one(kind: str, run: Run, out: Path, t0: float) -> dict[str, Any]:
             from .run import run_scene
 
             warmed = _warm_up(run.label, scene) if kind == "run" else False
-            record = run_scene(scene, out)
+            record = _timed(scene, out, repeat if kind == "run" else 1)
             record.setdefault("cost", {})["warm"] = warmed
             if kind == "run":
                 _write_json(out / "result.json", record)
@@ -363,6 +368,39 @@ def _run_one(kind: str, run: Run, out: Path, t0: float) -> dict[str, Any]:
         record = {"scene": run.scene, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
                   "timings": {"total": time.perf_counter() - t0}, "version": __version__, "code": code_fingerprint()}
         _write_json(out / "result.json", record)
+    return record
+
+
+def load_average() -> float:
+    """The 1-minute load average (0 where the platform has none)."""
+    try:
+        return float(os.getloadavg()[0])
+    except (AttributeError, OSError):
+        return 0.0
+
+
+def _timed(scene, out: Path, repeat: int) -> dict[str, Any]:
+    """Solve ``scene`` ``repeat`` times (the last one writes its outputs) and return the last
+    record with ``cost.t_solution`` the minimum over the repeats, ``cost.t_solution_runs`` all of
+    them, ``cost.t_solution_spread`` = (max - min) / min, and the machine: ``cost.cpus`` and the
+    1-minute load average before and after (``cost.load_start``, ``cost.load_end``). A run whose
+    load exceeded the cores is marked in the results table (``loaded``) and in the cost figures."""
+    from .run import run_scene
+
+    load_start = load_average()
+    times = []
+    for i in range(repeat):
+        record = run_scene(scene, out if i == repeat - 1 else None)
+        t = (record.get("cost") or {}).get("t_solution")
+        if record.get("status") != "ok" or t is None:
+            break
+        times.append(float(t))
+    cost = record.setdefault("cost", {})
+    if times:
+        cost["t_solution"] = min(times)
+        cost["t_solution_runs"] = times
+        cost["t_solution_spread"] = (max(times) - min(times)) / min(times) if min(times) > 0 else 0.0
+    cost.update(repeat=repeat, cpus=os.cpu_count() or 1, load_start=load_start, load_end=load_average())
     return record
 
 
@@ -452,6 +490,8 @@ def run_study(
     todo, records = [], {}
     for run in study.runs:
         cached = None if force else _cached(out / "runs" / run.key, retry_failed)
+        if cached is not None and study.kind == "run" and (cached.get("cost") or {}).get("repeat", 1) != study.repeat:
+            cached = None  # timed with another number of repeats
         if cached is not None:
             records[run.key] = cached
         else:
@@ -468,7 +508,7 @@ def run_study(
         _run_pool(study, todo, out, jobs, done)
     else:
         for r in todo:
-            done(r, run_one(study.kind, r, str(out / "runs" / r.key)))
+            done(r, run_one(study.kind, r, str(out / "runs" / r.key), study.repeat))
     bar(None)
     table = results_table(study, records)
     meta = {**study.to_dict(), "command": command or " ".join(sys.argv), "created": datetime.now(UTC).isoformat(),
@@ -522,7 +562,8 @@ def _run_pool(study: Study, todo: list[Run], out: Path, jobs: int, done: Callabl
         finished: set[str] = set()
         broken = False
         try:
-            futures = {pool.submit(run_one, study.kind, r, str(out / "runs" / r.key)): r for r in remaining}
+            futures = {pool.submit(run_one, study.kind, r, str(out / "runs" / r.key), study.repeat): r
+                       for r in remaining}
             for fut in as_completed(futures):
                 try:
                     record = fut.result()
@@ -614,7 +655,8 @@ def _run_dask(study: Study, todo: list[Run], out: Path, jobs: int, scheduler: st
             raise MeshverifyError(f"--scheduler {scheduler!r}: {what} ({type(exc).__name__}: {str(exc)[:200]}); "
                                   "start one (dask scheduler) or use --scheduler local") from None
         with client:
-            futures = {client.submit(run_one, study.kind, r, str(out.resolve() / "runs" / r.key), pure=False): r
+            futures = {client.submit(run_one, study.kind, r, str(out.resolve() / "runs" / r.key), study.repeat,
+                                     pure=False): r
                        for r in todo}
             for fut in dask_completed(list(futures)):
                 done(futures[fut], fut.result())
@@ -677,8 +719,13 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
             row[f"err_{n}"] = errs.get(n, np.nan)
         for ph in ("nodes", "neighbors", "shape", "assemble", "solve", "post", "total"):
             row[f"t_{ph}"] = (rec.get("timings") or {}).get(ph, np.nan)
-        for clock in ("t_solution", "t_verify", "t_compile", "peak_rss_mb", "rss_start_mb"):
-            row[clock] = (rec.get("cost") or {}).get(clock, np.nan)  # two clocks, compilation and memory apart
+        cost = rec.get("cost") or {}
+        for clock in ("t_solution", "t_verify", "t_compile", "peak_rss_mb", "rss_start_mb", "t_solution_spread",
+                      "load_start", "load_end"):
+            row[clock] = cost.get(clock, np.nan)  # two clocks, compilation and memory apart
+        row["repeat"] = cost.get("repeat", 1)
+        # measured while the machine ran more than it has cores (the study's own workers included)
+        row["loaded"] = bool(max(cost.get("load_start", 0.0), cost.get("load_end", 0.0)) > cost.get("cpus", np.inf))
         for q, v in (rec.get("quantities") or {}).items():
             row[f"q_{q}_value"] = v["value"] if v.get("value") is not None else np.nan
             row[f"q_{q}_rel_error"] = v["rel_error"] if v.get("rel_error") is not None else np.nan

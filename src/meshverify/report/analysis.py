@@ -130,16 +130,45 @@ def curve_key(df: pd.DataFrame) -> pd.Series:
     same h within a curve: such runs are different node sets or models, not levels of one
     refinement, so no rate is ever fitted through them together. (A key zipped with the spacing,
     one value per level, does not split the curve.)"""
+    label, problem, extras = _curve_parts(df)
+    if problem is not None:
+        label = label + " (" + problem + ")"
+    for col, values in extras:
+        label = label + f" {col}=" + values
+    return label
+
+
+def setting_key(df: pd.DataFrame) -> pd.Series:
+    """What tells curves apart besides their method label: the problem (when the study mixes
+    problems) and the curve-splitting swept keys, e.g. "timoshenko_beam, nodes.jitter=0.2"; ""
+    where nothing does. Cost comparisons (the time over the fastest, Pareto fronts) are made
+    within one setting: comparing a Poisson run's time with a beam run's says nothing."""
+    _, problem, extras = _curve_parts(df)
+    parts = ([problem] if problem is not None else []) + [f"{col}=" + values for col, values in extras]
+    if not parts:
+        return pd.Series("", index=df.index)
+    out = parts[0]
+    for p in parts[1:]:
+        out = out + ", " + p
+    return out
+
+
+def _curve_parts(df: pd.DataFrame) -> tuple[pd.Series, pd.Series | None, list[tuple[str, pd.Series]]]:
+    """(label, problem or None, [(swept key, values)]) of ``curve_key``."""
     label = df["label"].astype(str) if "label" in df.columns else pd.Series("run", index=df.index)
+    problem = None
     if "problem" in df.columns and df["problem"].nunique(dropna=True) > 1:
-        label = label + " (" + df["problem"].astype(str) + ")"
+        problem = df["problem"].astype(str)
+    extras: list[tuple[str, pd.Series]] = []
     if "h" not in df.columns or df.empty:
-        return label
+        return label, problem, extras
+    group = label if problem is None else label + " (" + problem + ")"
     for col in [c for c in df.columns if "." in str(c) and c != "nodes.spacing"]:
         values = df[col].astype(str)
-        if values.groupby([label, df["h"]]).nunique().max() > 1:
-            label = label + f" {col}=" + values
-    return label
+        if values.groupby([group, df["h"]]).nunique().max() > 1:
+            extras.append((str(col), values))
+            group = group + f" {col}=" + values
+    return label, problem, extras
 
 
 def _num(df: pd.DataFrame, col: str) -> np.ndarray:
@@ -248,21 +277,23 @@ def with_memory(df: pd.DataFrame) -> pd.DataFrame:
     return df.assign(**{MEMORY_COLUMN: _num(df, "peak_rss_mb") - _num(df, "rss_start_mb")})
 
 
-def cost_table(df: pd.DataFrame, norms: Iterable[str], levels: Iterable[float], cost: str | None = None) -> pd.DataFrame:
+def cost_table(df: pd.DataFrame, norms: Iterable[str], levels: Iterable[float], cost: str | None = None,
+               keys: pd.Series | None = None) -> pd.DataFrame:
     """Time each curve needs to reach each error level (``time_to_reach`` on err_<norm> against
     ``cost_column(df)``: t_solution where recorded; or against the column ``cost``, e.g. the memory).
 
     One row per (curve, norm) with columns curve, norm, err_min, err_max, t_min, t_max and one column
     per level named by ``repr(level)`` holding the time (NaN = not reached), plus ``above_<level>``
     booleans flagging levels coarser than the cheapest run's error (NaN there is "above range",
-    not "not reached"). ok rows only.
+    not "not reached"). ok rows only. ``keys``: curve names by row index when ``df`` is a subset of
+    a study (so the names stay those of the whole study).
     """
     ok = ok_rows(df)
     levels = [float(v) for v in levels]
     out: list[dict[str, Any]] = []
     if ok.empty:
         return pd.DataFrame(out)
-    keys = curve_key(ok)
+    keys = curve_key(ok) if keys is None else keys.loc[ok.index]
     for curve in sorted(keys.unique()):
         rows = ok[keys == curve]
         t = _num(rows, cost or cost_column(ok))

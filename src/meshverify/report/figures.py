@@ -139,21 +139,29 @@ def cost_figure(
     path: Path,
     colour: Mapping[str, Any],
     xlabel: str = "total time per run t_total [s]",
+    title: str = "",
 ) -> Path:
     """Relative error in ``norm`` against total wall time per run (log-log), one line per curve.
 
     Runs on the Pareto front (no other run, of any curve, is both faster and more accurate) are
     ringed in black and joined by a black staircase: the cheapest way to each accuracy in this study.
-    ``curves[name]`` has columns t_total, err.
+    ``curves[name]`` has columns t_total, err and optionally loaded (bool): runs measured while the
+    machine's load exceeded its cores are crossed.
     """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     all_t, all_e = [], []
+    loaded_drawn = False
     for i, (name, d) in enumerate(curves.items()):
         d = d[(d["t_total"] > 0) & (d["err"] > 0)].sort_values("t_total")
         if not len(d):
             continue
         ax.loglog(d["t_total"], d["err"], marker=_MARKERS[i % len(_MARKERS)], color=colour[name], label=name)
+        if "loaded" in d.columns and d["loaded"].astype(bool).any():
+            hot = d[d["loaded"].astype(bool)]
+            ax.scatter(hot["t_total"], hot["err"], marker="x", s=60, color="k", zorder=6,
+                       label="load above the cores" if not loaded_drawn else None)
+            loaded_drawn = True
         all_t += list(d["t_total"])
         all_e += list(d["err"])
     t, e = np.asarray(all_t), np.asarray(all_e)
@@ -166,7 +174,7 @@ def cost_figure(
         ax.legend(fontsize=8)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(f"relative error ({norm})")
-    ax.set_title(f"cost of accuracy: {norm} error vs time")
+    ax.set_title(f"cost of accuracy: {norm} error vs time" + (f"\n{title}" if title else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     return _save(fig, path)
 

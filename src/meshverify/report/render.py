@@ -44,6 +44,7 @@ from .analysis import (
     cost_column,
     cost_table,
     curve_key,
+    setting_key,
     with_memory,
     finest_rows,
     fit_slope,
@@ -236,14 +237,27 @@ def _levels(ctx: _Ctx) -> list[float]:
     return out
 
 
-def _curves(ok: pd.DataFrame, cols: dict[str, str]) -> dict[str, pd.DataFrame]:
-    """{curve name: DataFrame with columns renamed by ``cols`` (new name -> source column)}."""
-    keys = curve_key(ok)
+def _curves(ok: pd.DataFrame, cols: dict[str, str], keys: pd.Series | None = None) -> dict[str, pd.DataFrame]:
+    """{curve name: DataFrame with columns renamed by ``cols`` (new name -> source column)}; ``keys``:
+    the curve names of ``ok``'s rows when ``ok`` is a subset (names are those of the whole study)."""
+    keys = curve_key(ok) if keys is None else keys.loc[ok.index]
     out = {}
     for name in sorted(keys.unique()):
         rows = ok[keys == name]
         out[name] = pd.DataFrame({new: _num(rows, src).to_numpy() for new, src in cols.items()})
+        if "loaded" in rows.columns:
+            out[name]["loaded"] = rows["loaded"].fillna(False).astype(bool).to_numpy()
     return out
+
+
+def _settings(ok: pd.DataFrame) -> list[tuple[str, pd.DataFrame, str]]:
+    """[(setting, its rows, figure-name suffix)]: one entry per ``setting_key`` value (one with
+    setting "" and suffix "" when nothing but the label tells curves apart)."""
+    keys = setting_key(ok)
+    names = sorted(keys.unique())
+    if len(names) <= 1:
+        return [("", ok, "")]
+    return [(name, ok[keys == name], "_" + re.sub(r"[^A-Za-z0-9]+", "_", name).strip("_")) for name in names]
 
 
 def _usable(ctx: _Ctx, norm: str, what: str) -> bool:
@@ -457,8 +471,15 @@ def _cost(ctx: _Ctx) -> None:
             "without error norms, quantities, output and compilation)" if tc == "t_solution" else
             "total time per run t_total (this table has no t_solution: it includes the verification)")
     doc.para(f"Cost is the {what}, in seconds.")
-    _memory_cost(ctx, [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()],
-                 _levels(ctx), ctx.colour())
+    _timing_note(ctx, ok)
+    settings = _settings(ok)
+    all_keys = curve_key(ok)
+    if len(settings) > 1:
+        doc.para("The study mixes settings (" + "; ".join(s for s, _, _ in settings) + "): times are compared "
+                 "within one setting only, so each has its own headline, figures and Pareto front.")
+    for setting, sub, suffix in settings:
+        _memory_cost(ctx, [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()],
+                     _levels(ctx), ctx.colour(), sub, suffix, setting, all_keys)
     if tc == "t_solution" and (_num(ok, "t_verify") > 0).any():
         doc.para("What verifying costs, per label at its finest run (t_verify: error norms, quantities, output "
                  "fields), next to what the solution costs:")
@@ -468,20 +489,24 @@ def _cost(ctx: _Ctx) -> None:
                     fmt(fin.loc[i, "t_verify"]), fmt(fin.loc[i].get("t_compile", np.nan))] for i in fin.index])
     colour = ctx.colour()
     norms = [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()]
-    keys = curve_key(ok)
-    for norm in norms:
-        curves = _curves(ok, {"t_total": tc, "err": f"err_{norm}", "h": "h"})
-        path = figs.cost_figure(curves, norm, ctx.figdir / f"cost_{norm}.png", colour, xlabel=f"{tc} [s]")
-        ctx.figure(path, f"{norm} error against {tc}; ringed points form the Pareto front")
-        t, e = _num(ok, tc).to_numpy(), _num(ok, f"err_{norm}").to_numpy()
-        front = pareto_front(t, e)
-        if front.any():
-            idx = np.flatnonzero(front)
-            idx = idx[np.argsort(t[idx])]
-            doc.para(f"Pareto front ({norm}): the runs no other run beats in both time and error.")
-            doc.table(["label", "h", "n_dof", f"{tc} [s]", f"error ({norm})"],
-                      [[keys.iloc[i], fmt(_num(ok, "h").iloc[i]), fmt_int(_num(ok, "n_dof").iloc[i]), fmt(t[i]),
-                        fmt(e[i])] for i in idx])
+    for setting, sub, suffix in settings:
+        keys = all_keys.loc[sub.index]
+        where = f" ({setting})" if setting else ""
+        for norm in norms:
+            curves = _curves(sub, {"t_total": tc, "err": f"err_{norm}", "h": "h"}, all_keys)
+            path = figs.cost_figure(curves, norm, ctx.figdir / f"cost_{norm}{suffix}.png", colour,
+                                    xlabel=f"{tc} [s]", title=setting)
+            ctx.figure(path, f"{norm} error against {tc}{where}; ringed points form the Pareto front")
+            t, e = _num(sub, tc).to_numpy(), _num(sub, f"err_{norm}").to_numpy()
+            front = pareto_front(t, e)
+            if front.any():
+                idx = np.flatnonzero(front)
+                idx = idx[np.argsort(t[idx])]
+                doc.para(f"Pareto front ({norm}{', ' + setting if setting else ''}): the runs no other run of "
+                         "this setting beats in both time and error.")
+                doc.table(["label", "h", "n_dof", f"{tc} [s]", f"error ({norm})"],
+                          [[keys.iloc[i], fmt(_num(sub, "h").iloc[i]), fmt_int(_num(sub, "n_dof").iloc[i]), fmt(t[i]),
+                            fmt(e[i])] for i in idx])
 
     levels, timed = _levels(ctx), _timed_measures(ctx)
     if timed:
@@ -523,29 +548,33 @@ def _cost(ctx: _Ctx) -> None:
                 fmt(r["total"])] for _, r in phases.iterrows()])
 
 
-def _memory_cost(ctx: _Ctx, norms: list[str], levels: list[float], colour) -> None:
+def _memory_cost(ctx: _Ctx, norms: list[str], levels: list[float], colour, rows: pd.DataFrame | None = None,
+                 suffix: str = "", setting: str = "", keys: pd.Series | None = None) -> None:
     """Sub-sections where the runs recorded their memory: the headline (time and memory each label
-    needs to reach each error level in the first norm, with the ratio to the fastest label), error
-    against memory, and the memory to reach each level (interpolated as the time is)."""
-    ok = with_memory(ctx.ok)
+    needs to reach each error level in the first norm, with the ratio to the fastest label of the
+    same setting), error against memory, and the memory to reach each level (interpolated as the
+    time is). ``rows``: the ok runs of one setting (``setting_key``), figures suffixed ``suffix``."""
+    ok = with_memory(ctx.ok if rows is None else rows)
     mem = _num(ok, MEMORY_COLUMN)
     if not norms or not (np.isfinite(mem) & (mem > 0)).any():
         return
     doc, tc = ctx.doc, cost_column(ok)
     norm = norms[0]
+    where = f" ({setting})" if setting else ""
     if levels:
-        times = cost_table(ok, [norm], levels)
-        memory = cost_table(ok, [norm], levels, cost=MEMORY_COLUMN)
+        times = cost_table(ok, [norm], levels, keys=keys)
+        memory = cost_table(ok, [norm], levels, cost=MEMORY_COLUMN, keys=keys)
         if len(times):
-            doc.heading("Headline: what each accuracy costs", 3)
+            doc.heading(f"Headline: what each accuracy costs{where}", 3)
             doc.para(f"For each label, the {tc} [s] and the memory its run added to the process [MB] needed "
                      f"to reach each relative {norm} error, interpolated along its own curve (log-log between "
-                     "neighbouring levels), and the time over the fastest label's at that level. \"-\": not "
-                     "reached (finest run above it) or above the range (cheapest run already below it).")
+                     "neighbouring levels), and the time over the fastest label's at that level"
+                     f"{' in this setting' if setting else ''}. \"-\": not reached (finest run above it) or above "
+                     "the range (cheapest run already below it).")
             fastest = {lv: np.nanmin(times[repr(lv)].to_numpy(float)) if np.isfinite(times[repr(lv)]).any()
                        else np.nan for lv in levels}
             mem_by = memory.set_index("curve") if len(memory) else None
-            rows = []
+            table_rows = []
             for _, r in times.iterrows():
                 row = [r["curve"]]
                 for lv in levels:
@@ -555,16 +584,47 @@ def _memory_cost(ctx: _Ctx, norms: list[str], levels: list[float], colour) -> No
                     ratio = t / fastest[lv] if np.isfinite(t) and fastest[lv] > 0 else float("nan")
                     row += [fmt(t) if np.isfinite(t) else "-", f"{ratio:.2f}" if np.isfinite(ratio) else "-",
                             fmt(m) if np.isfinite(m) else "-"]
-                rows.append(row)
+                table_rows.append(row)
             doc.table(["label", *[h for lv in levels for h in (f"{tc} to {fmt(lv)} [s]", "x fastest",
-                                                               f"memory to {fmt(lv)} [MB]")]], rows)
+                                                               f"memory to {fmt(lv)} [MB]")]], table_rows)
     for n in norms:
-        curves = _curves(ok, {"t_total": MEMORY_COLUMN, "err": f"err_{n}", "h": "h"})
+        curves = _curves(ok, {"t_total": MEMORY_COLUMN, "err": f"err_{n}", "h": "h"}, keys)
         if not any(len(d[(d["t_total"] > 0) & (d["err"] > 0)]) for d in curves.values()):
             continue
-        path = figs.cost_figure(curves, n, ctx.figdir / f"memory_{n}.png", colour,
-                                xlabel="memory added by the run [MB] (peak resident set minus its start)")
-        ctx.figure(path, f"{n} error against the memory each run added; ringed points form the Pareto front")
+        path = figs.cost_figure(curves, n, ctx.figdir / f"memory_{n}{suffix}.png", colour,
+                                xlabel="memory added by the run [MB] (peak resident set minus its start)",
+                                title=setting)
+        ctx.figure(path, f"{n} error against the memory each run added{where}; ringed points form the Pareto front")
+
+
+def _timing_note(ctx: _Ctx, ok: pd.DataFrame) -> None:
+    """How the times were taken: repeats and their spread, and the runs measured while the 1-minute
+    load average exceeded the machine's cores (crossed in the cost figures)."""
+    repeat = _num(ok, "repeat")
+    if np.isfinite(repeat).any() and np.nanmax(repeat) > 1:
+        spread = _num(ok, "t_solution_spread")
+        spread = spread[np.isfinite(spread)]
+        text = (f"Each solution was timed {int(np.nanmax(repeat))} times after an untimed warm-up; t_solution is "
+                "the minimum.")
+        if spread.size:
+            text += (f" The spread (max - min) / min over the repeats is {np.median(spread):.1%} in the median run "
+                     f"and {np.max(spread):.1%} at most.")
+        ctx.doc.para(text)
+    if "loaded" in ok.columns:
+        loaded = ok["loaded"].fillna(False).astype(bool)
+        load = np.fmax(_num(ok, "load_start"), _num(ok, "load_end"))
+        if np.isfinite(load).any():
+            text = (f"1-minute load average during the runs: {np.nanmin(load):.2f} to {np.nanmax(load):.2f} "
+                    "(the study's own workers included). ")
+            if loaded.any():
+                names = [f"{n} h={fmt(h)}" for n, h in zip(curve_key(ok)[loaded], _num(ok[loaded], "h"), strict=True)]
+                more = f" and {len(names) - 8} more" if len(names) > 8 else ""
+                text += (f"{int(loaded.sum())} of {len(ok)} runs were measured while it exceeded the cores; they are "
+                         "crossed in the cost figures and their times are upper bounds: "
+                         + ", ".join(names[:8]) + more + ".")
+            else:
+                text += "No run was measured while it exceeded the cores."
+            ctx.doc.para(text)
 
 
 def _time_and_memory(ctx: _Ctx) -> None:

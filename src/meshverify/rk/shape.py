@@ -78,22 +78,24 @@ class RKShape:
 
 
 @njit(cache=True)
-def _invert(M: np.ndarray) -> tuple[np.ndarray, bool]:
-    """Gauss-Jordan inverse with partial pivoting; (inverse, False) if M is numerically singular
-    (numba cannot catch LinAlgError inside a parallel loop, so singularity is reported, not raised)."""
+def _invert_into(M: np.ndarray, A: np.ndarray, inv: np.ndarray) -> bool:
+    """Gauss-Jordan inverse of M (nb, nb) with partial pivoting into ``inv``, ``A`` a work array;
+    False if M is numerically singular (numba cannot catch LinAlgError inside a parallel loop, so
+    singularity is reported, not raised)."""
     n = M.shape[0]
-    A = M.copy()
-    inv = np.eye(n)
     scale = 0.0
-    for i in range(n):
-        scale = max(scale, abs(A[i, i]))
+    for r in range(n):
+        for c in range(n):
+            A[r, c] = M[r, c]
+            inv[r, c] = 1.0 if r == c else 0.0
+        scale = max(scale, abs(A[r, r]))
     for col in range(n):
         piv = col
         for r in range(col + 1, n):
             if abs(A[r, col]) > abs(A[piv, col]):
                 piv = r
         if abs(A[piv, col]) <= 1e-14 * scale:
-            return inv, False
+            return False
         if piv != col:
             for c in range(n):
                 A[col, c], A[piv, c] = A[piv, c], A[col, c]
@@ -109,84 +111,106 @@ def _invert(M: np.ndarray) -> tuple[np.ndarray, bool]:
                     for c in range(n):
                         A[r, c] -= f * A[col, c]
                         inv[r, c] -= f * inv[col, c]
-    return inv, True
+    return True
+
+
+#: points per work chunk of the kernel (its work arrays are allocated once per chunk, not per point)
+_CHUNK_POINTS = 2048
 
 
 @njit(parallel=True, cache=True)
 def _rk_kernel(points, nodes, a, indptr, cols, dist, exps, s, kind, derivatives, phi, dphi, cond):
-    """Per point i (in parallel): moment matrix, its inverse, shape functions and gradients."""
+    """Per point i (in parallel over chunks of points): moment matrix, its inverse, shape functions
+    and gradients. Work arrays (H (k, nb), dH (k, nb, 2), M, dM, ...) are sized by the largest
+    neighbour count k and reused across a chunk's points."""
     m = len(indptr) - 1
     nb = exps.shape[0]
-    for i in prange(m):
-        p0, p1 = indptr[i], indptr[i + 1]
-        k = p1 - p0
-        H = np.empty((k, nb))
-        dH = np.zeros((k, nb, 2))
-        w = np.empty(k)
-        dw = np.zeros((k, 2))
-        M = np.zeros((nb, nb))
-        dM = np.zeros((2, nb, nb))
-        for q in range(k):
-            J = cols[p0 + q]
-            dx = (points[i, 0] - nodes[J, 0]) / s
-            dy = (points[i, 1] - nodes[J, 1]) / s
-            for j in range(nb):
-                ax, ay = exps[j, 0], exps[j, 1]
-                H[q, j] = dx**ax * dy**ay
-                if derivatives:
-                    if ax > 0:
-                        dH[q, j, 0] = ax * dx ** (ax - 1) * dy**ay / s
-                    if ay > 0:
-                        dH[q, j, 1] = ay * dx**ax * dy ** (ay - 1) / s
-            r = dist[p0 + q]
-            f, df = _window(r / a[J], kind)
-            w[q] = f
-            if derivatives and r > 0.0:
-                dw[q, 0] = df / a[J] * (points[i, 0] - nodes[J, 0]) / r
-                dw[q, 1] = df / a[J] * (points[i, 1] - nodes[J, 1]) / r
-            for u in range(nb):
-                for v in range(nb):
-                    M[u, v] += H[q, u] * H[q, v] * w[q]
+    kmax = 1
+    for i in range(m):
+        kmax = max(kmax, indptr[i + 1] - indptr[i])
+    n_chunks = (m + _CHUNK_POINTS - 1) // _CHUNK_POINTS
+    for ch in prange(n_chunks):
+        H = np.empty((kmax, nb))
+        dH = np.empty((kmax, nb, 2))
+        w = np.empty(kmax)
+        dw = np.empty((kmax, 2))
+        M = np.empty((nb, nb))
+        dM = np.empty((2, nb, nb))
+        A = np.empty((nb, nb))
+        Minv = np.empty((nb, nb))
+        b = np.empty(nb)
+        db = np.empty((2, nb))
+        t = np.empty(nb)
+        for i in range(ch * _CHUNK_POINTS, min(m, (ch + 1) * _CHUNK_POINTS)):
+            p0, p1 = indptr[i], indptr[i + 1]
+            k = p1 - p0
+            M[:] = 0.0
+            dM[:] = 0.0
+            for q in range(k):
+                J = cols[p0 + q]
+                dx = (points[i, 0] - nodes[J, 0]) / s
+                dy = (points[i, 1] - nodes[J, 1]) / s
+                for j in range(nb):
+                    ax, ay = exps[j, 0], exps[j, 1]
+                    H[q, j] = dx**ax * dy**ay
                     if derivatives:
-                        for c in range(2):
-                            dM[c, u, v] += (dH[q, u, c] * H[q, v] + H[q, u] * dH[q, v, c]) * w[q] \
-                                + H[q, u] * H[q, v] * dw[q, c]
-        # 1-norm condition number from the explicit inverse (nb <= 6: the inverse is cheap)
-        if k < nb:
-            cond[i] = np.inf
-            continue
-        Minv, regular = _invert(M)
-        if not regular:
-            cond[i] = np.inf
-            continue
-        n1 = 0.0
-        ni = 0.0
-        for v in range(nb):
-            c1 = 0.0
-            c2 = 0.0
+                        dH[q, j, 0] = ax * dx ** (ax - 1) * dy**ay / s if ax > 0 else 0.0
+                        dH[q, j, 1] = ay * dx**ax * dy ** (ay - 1) / s if ay > 0 else 0.0
+                r = dist[p0 + q]
+                f, df = _window(r / a[J], kind)
+                w[q] = f
+                dw[q, 0] = 0.0
+                dw[q, 1] = 0.0
+                if derivatives and r > 0.0:
+                    dw[q, 0] = df / a[J] * (points[i, 0] - nodes[J, 0]) / r
+                    dw[q, 1] = df / a[J] * (points[i, 1] - nodes[J, 1]) / r
+                for u in range(nb):
+                    for v in range(nb):
+                        M[u, v] += H[q, u] * H[q, v] * w[q]
+                        if derivatives:
+                            for c in range(2):
+                                dM[c, u, v] += (dH[q, u, c] * H[q, v] + H[q, u] * dH[q, v, c]) * w[q] \
+                                    + H[q, u] * H[q, v] * dw[q, c]
+            # 1-norm condition number from the explicit inverse (nb <= 6: the inverse is cheap)
+            if k < nb or not _invert_into(M, A, Minv):
+                cond[i] = np.inf
+                continue
+            n1 = 0.0
+            ni = 0.0
+            for v in range(nb):
+                c1 = 0.0
+                c2 = 0.0
+                for u in range(nb):
+                    c1 += abs(M[u, v])
+                    c2 += abs(Minv[u, v])
+                n1 = max(n1, c1)
+                ni = max(ni, c2)
+            cond[i] = n1 * ni
             for u in range(nb):
-                c1 += abs(M[u, v])
-                c2 += abs(Minv[u, v])
-            n1 = max(n1, c1)
-            ni = max(ni, c2)
-        cond[i] = n1 * ni
-        b = Minv[:, 0].copy()
-        db = np.zeros((2, nb))
-        if derivatives:
-            for c in range(2):
-                t = dM[c] @ b
-                db[c] = -(Minv @ t)
-        for q in range(k):
-            bH = 0.0
-            for j in range(nb):
-                bH += b[j] * H[q, j]
-            phi[p0 + q] = bH * w[q]
-            if derivatives:
+                b[u] = Minv[u, 0]
+            if derivatives:  # db = -M^-1 dM b
                 for c in range(2):
-                    acc = 0.0
-                    for j in range(nb):
-                        acc += db[c, j] * H[q, j] + b[j] * dH[q, j, c]
-                    dphi[p0 + q, c] = acc * w[q] + bH * dw[q, c]
+                    for u in range(nb):
+                        acc = 0.0
+                        for v in range(nb):
+                            acc += dM[c, u, v] * b[v]
+                        t[u] = acc
+                    for u in range(nb):
+                        acc = 0.0
+                        for v in range(nb):
+                            acc += Minv[u, v] * t[v]
+                        db[c, u] = -acc
+            for q in range(k):
+                bH = 0.0
+                for j in range(nb):
+                    bH += b[j] * H[q, j]
+                phi[p0 + q] = bH * w[q]
+                if derivatives:
+                    for c in range(2):
+                        acc = 0.0
+                        for j in range(nb):
+                            acc += db[c, j] * H[q, j] + b[j] * dH[q, j, c]
+                        dphi[p0 + q, c] = acc * w[q] + bH * dw[q, c]
 
 
 def rk_shape_functions(
