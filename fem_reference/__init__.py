@@ -7,8 +7,9 @@ first time a FEM run (or a reference computation) actually happens.
 [method] keys of a scene with ``name = "fem"``:
 
 - ``element``: "P1" | "P2" (triangles) | "Q1" | "Q2" (quadrilaterals), default "P1";
-- ``solver``: "auto" | "direct" | "amg", default "auto" (direct SuperLU below 1e6 unknowns,
-  else pyamg smoothed aggregation + CG, relative tolerance 1e-10);
+- ``solver``: "auto" | "direct" | "amg" | "skfem", default "auto" (direct SuperLU below 1e6 unknowns,
+  else pyamg smoothed aggregation + CG, relative tolerance 1e-10); "skfem" is scikit-fem's own
+  default solve (``skfem.solve``: scipy's ``spsolve``), the yardstick of ``meshverify bench``;
 - ``intorder``: quadrature degree, 0 = skfem's default (twice the element degree).
 
 Modules: ``mesh`` (meshes from node sets), ``solver`` (assembly, boundary conditions, solve),
@@ -33,8 +34,9 @@ OPTIONS: dict[str, Option] = {
     "element": Option("str", "P1", "finite element: P1/P2 triangles, Q1/Q2 quadrilaterals",
                       choices=("P1", "P2", "Q1", "Q2")),
     "solver": Option("str", "auto", "linear solver: auto (direct below 1e6 unknowns, else AMG-CG), "
-                     "direct (SuperLU), amg (pyamg smoothed aggregation + CG, rtol 1e-10)",
-                     choices=("auto", "direct", "amg")),
+                     "direct (SuperLU), amg (pyamg smoothed aggregation + CG, rtol 1e-10), skfem (scikit-fem's "
+                     "default solve, scipy spsolve: the bench's yardstick)",
+                     choices=("auto", "direct", "amg", "skfem")),
     "intorder": Option("int", 0, "quadrature degree; 0 = skfem's default (twice the element degree)",
                        low=0, high=30, low_inclusive=True, high_inclusive=True),
 }

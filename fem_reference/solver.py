@@ -246,8 +246,11 @@ def solve_on_mesh(
             use = "direct" if basis.N - len(D) < AUTO_DIRECT_LIMIT else "amg"
         info["solver"] = use
         A, b, x, I = condense(K, F, x=u, D=D)
-        lin = _direct if use == "direct" else _amg_solver(modes[I], info)
-        uh = skfem_solve(A, b, x=x, I=I, solver=lin)
+        if use == "skfem":  # scikit-fem's own default (scipy spsolve): the yardstick of `meshverify bench`
+            uh = skfem_solve(A, b, x=x, I=I)
+        else:
+            lin = _direct if use == "direct" else _amg_solver(modes[I], info)
+            uh = skfem_solve(A, b, x=x, I=I, solver=lin)
         if not np.all(np.isfinite(uh)):
             raise SolveError("fem: the linear solve returned non-finite values (singular system)")
     with phase("post"):

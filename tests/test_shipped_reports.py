@@ -34,3 +34,31 @@ def test_shipped_report_was_computed_by_this_source(folder):
             stale.append(str(run_id))
     assert not stale, (f"{folder.name}: {len(stale)} of {len(runs)} runs were computed by other source; regenerate "
                        f"with `meshverify study studies/{folder.name}.toml --out reports/{folder.name}`")
+
+
+COST = ROOT / "reports" / "cost_of_accuracy" / "results.parquet"
+
+
+def test_cost_report_has_both_clocks_memory_and_repeats_for_every_run():
+    """Issue 12: results.parquet has t_solution, t_verify, t_compile and the peak memory of every run,
+    each solution timed ``repeat`` (3) times."""
+    df = pd.read_parquet(COST)
+    for col in ("t_solution", "t_verify", "t_compile", "peak_rss_mb", "rss_start_mb"):
+        assert df[col].notna().all() and (df[col] >= 0).all(), col
+    assert (df["repeat"] == 3).all()
+
+
+def test_cost_report_time_rises_with_the_unknowns_within_each_curve():
+    """Issue 12: warm, repeated timings: within each curve (label, problem, node jitter) a finer run
+    is not cheaper than a coarser one. Slack: 5 ms absolute (timer and scheduler noise on runs of
+    a few milliseconds), nothing relative."""
+    df = pd.read_parquet(COST)
+    bad = []
+    for key, curve in df[df["status"] == "ok"].groupby(["label", "problem", "nodes.jitter"]):
+        curve = curve.sort_values("n_dof")
+        t = curve["t_solution"].to_numpy()
+        for i in range(len(t) - 1):
+            if t[i + 1] < t[i] - 5e-3:
+                bad.append(f"{key}: {curve['n_dof'].iloc[i]} dofs {t[i]:.4f} s > {curve['n_dof'].iloc[i + 1]} dofs "
+                           f"{t[i + 1]:.4f} s")
+    assert not bad, bad

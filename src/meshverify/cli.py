@@ -12,6 +12,7 @@ import argparse
 import json
 import logging
 import os
+import shlex
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -331,6 +332,19 @@ def modes_verdict(result: dict[str, Any]) -> str:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import load_average, write_bench_page
+
+    load_start = load_average()
+    rows, text, stem = _bench_suite(args)
+    if args.out:
+        path = write_bench_page(Path(args.out), stem, rows, text, args.command_line, load_start, load_average())
+        print(f"wrote    {path} and {path.with_suffix('.json')}", file=sys.stderr)
+    print(json.dumps(rows, indent=2, default=str) if args.json else text)
+    return 0
+
+
+def _bench_suite(args: argparse.Namespace) -> tuple[list[dict], str, str]:
+    """(rows, printed table, file stem) of the chosen ``--suite``."""
     from .bench import bench_cases, format_bench, format_sph_bench, run_bench, sph_bench
 
     if args.suite == "pd":
@@ -339,12 +353,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
         sizes = [1e5, 1e6] if args.quick else _sizes(args.sizes or "1e5,1e6,1e7")
         rows = bench_bonds(sizes)
-        if args.out:
-            from .atomic import write_json_atomic
-
-            write_json_atomic(Path(args.out) / "bench_pd.json", rows)
-        print(json.dumps(rows, indent=2) if args.json else format_pd_bench(rows))
-        return 0
+        return rows, format_pd_bench(rows), "bench_pd"
     if args.suite == "sph":
         sizes = [1593.0, 1e4] if args.quick else _sizes(args.sizes or "1593,1e4,1e5")
         steps = [int(v) for v in _sizes(args.steps, "--steps", 1.0, 1e7)]
@@ -359,13 +368,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                       "particle-steps/s", file=sys.stderr, flush=True)
 
         rows = sph_bench(sizes, steps, args.pysph, report)
-        if args.out:
-            from .atomic import write_json_atomic
-
-            write_json_atomic(Path(args.out) / "bench_sph.json", rows)
-        print(json.dumps(rows, indent=2) if args.json else format_sph_bench(rows))
-        return 0
-
+        return rows, format_sph_bench(rows), "bench_sph"
     if args.suite == "explicit":
         from .bench import explicit_bench, explicit_cases, format_explicit_bench
 
@@ -379,12 +382,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                 print(f"  {row['label']} {row.get('n_nodes')} nodes: {what}", file=sys.stderr, flush=True)
 
         rows = explicit_bench(explicit_cases(sizes, integrations, args.t_end), report_explicit)
-        if args.out:
-            from .atomic import write_json_atomic
-
-            write_json_atomic(Path(args.out) / "bench_explicit.json", rows)
-        print(json.dumps(rows, indent=2) if args.json else format_explicit_bench(rows))
-        return 0
+        return rows, format_explicit_bench(rows), "bench_explicit"
 
     sizes = [1e3, 4e3] if args.quick else _sizes(args.sizes or "1e4,1e5,2.5e5")
     integrations = _integrations(args.integrations)
@@ -396,12 +394,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
                   file=sys.stderr, flush=True)
 
     rows = run_bench(cases, progress)
-    if args.out:
-        from .atomic import write_json_atomic
-
-        write_json_atomic(Path(args.out) / "bench.json", rows)
-    print(json.dumps(rows, indent=2) if args.json else format_bench(rows))
-    return 0
+    return rows, format_bench(rows), "bench"
 
 
 def _judged(r) -> float:
@@ -425,7 +418,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 
     with threads_per_worker(args.jobs):  # jobs x threads <= cores
         summary = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, force=args.force,
-                            progress=not args.no_progress, command="meshverify " + " ".join(sys.argv[1:]),
+                            progress=not args.no_progress, command=args.command_line,
                             retry_failed=not args.no_retry_failed)
     print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
           f"wrote {args.out}/results.parquet")
@@ -607,7 +600,8 @@ def build_parser() -> argparse.ArgumentParser:
     bn.add_argument("--pysph", help="sph: python interpreter of a venv with PySPH, to run its example alongside")
     bn.add_argument("--integrations", default=None, help="RKPM integrations to time (default: every registered scheme)")
     bn.add_argument("--quick", action="store_true", help="two small sizes (a smoke run)")
-    bn.add_argument("--out", help="write bench.json here")
+    bn.add_argument("--out", help="write the page (bench[_SUITE].md: command, machine, load, table) and its rows "
+                    "(.json) into this folder")
     bn.add_argument("--json", action="store_true", help="print the rows as JSON")
     bn.set_defaults(func=_cmd_bench)
     st = sub.add_parser("study", help="run a study (sweeps over a base scene) and render its report")
@@ -702,6 +696,8 @@ def _terminate_as_interrupt():
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    # the command line as given (also for in-process callers, whose sys.argv is not theirs)
+    args.command_line = "meshverify " + " ".join(shlex.quote(str(a)) for a in (sys.argv[1:] if argv is None else argv))
     saved = _feedback(args)
     previous_term = _terminate_as_interrupt()
     try:

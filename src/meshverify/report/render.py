@@ -44,8 +44,6 @@ from .analysis import (
     cost_column,
     cost_table,
     curve_key,
-    setting_key,
-    with_memory,
     finest_rows,
     fit_slope,
     n_levels,
@@ -53,6 +51,8 @@ from .analysis import (
     pareto_front,
     phase_table,
     rates_table,
+    setting_key,
+    with_memory,
 )
 from .document import Document, fmt, fmt_int, fmt_rate
 
@@ -477,9 +477,9 @@ def _cost(ctx: _Ctx) -> None:
     if len(settings) > 1:
         doc.para("The study mixes settings (" + "; ".join(s for s, _, _ in settings) + "): times are compared "
                  "within one setting only, so each has its own headline, figures and Pareto front.")
+    measured = [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()]
     for setting, sub, suffix in settings:
-        _memory_cost(ctx, [n for n in _norms(ctx) if f"err_{n}" in ok.columns and np.isfinite(_num(ok, f"err_{n}")).any()],
-                     _levels(ctx), ctx.colour(), sub, suffix, setting, all_keys)
+        _memory_cost(ctx, measured, _levels(ctx), ctx.colour(), sub, suffix, setting, all_keys)
     if tc == "t_solution" and (_num(ok, "t_verify") > 0).any():
         doc.para("What verifying costs, per label at its finest run (t_verify: error norms, quantities, output "
                  "fields), next to what the solution costs:")
