@@ -136,7 +136,7 @@ def render_report(out_dir: str | Path, rate_tolerance: float | None = None) -> d
 
     kind = study.get("kind") or _infer_kind(df)
     sections: dict[str, list[Callable[[_Ctx], None]]] = {
-        "run": [_convergence, _cost, _quantities, _richardson, _histories, _final_state, _damage_maps],
+        "run": [_convergence, _cost, _quantities, _against_fem, _richardson, _histories, _final_state, _damage_maps],
         "patch": [_patch],
         "modes": [_modes],
     }
@@ -649,6 +649,46 @@ def _time_and_memory(ctx: _Ctx) -> None:
                     fmt_int(_float(r.get("peak_rss_mb"), float("nan"))),
                     fmt_int(_float(r.get("peak_rss_mb"), float("nan")) - _float(r.get("rss_start_mb"), float("nan")))]
                    for _, r in rows.iterrows()])
+
+
+def _against_fem(ctx: _Ctx) -> None:
+    """Section: every label's quantities against the scikit-fem reference run at the same h, where the
+    study runs exactly one FEM curve next to other methods: (q - q_fem) / |q_fem| in percent. The
+    question a verification study asks of a meshfree method: how far from the reference on the same
+    problem and resolution (the Taylor bar's L_f and R_f, the SPH plate's period)."""
+    ok = ctx.ok
+    info = _quantity_info(ctx)
+    if ok.empty or not info or "method" not in ok.columns or "h" not in ok.columns:
+        return
+    keys = curve_key(ok)
+    fem_curves = sorted(set(keys[ok["method"].astype(str) == "fem"]))
+    others = sorted(set(keys[ok["method"].astype(str) != "fem"]))
+    if len(fem_curves) != 1 or not others:
+        return
+    ref_rows = ok[keys == fem_curves[0]]
+    # quantities with a meaningful reference only (not balances around 0, not indicators without one)
+    names = [q for q in info if info[q].relative and f"q_{q}_value" in ok.columns
+             and np.isfinite(_num(ref_rows, f"q_{q}_value")).any()]
+    if not names:
+        return
+    ctx.doc.heading(f"Against the FEM reference ({fem_curves[0]}) at the same h", 3)
+    ctx.doc.para(f"(q - q_ref) / |q_ref| in percent, q_ref the value of {fem_curves[0]} at the same nodal spacing; "
+                 "every level where both ran.")
+    ref = {float(h): r for h, r in zip(_num(ref_rows, "h"), ref_rows.to_dict("records"), strict=True)}
+    rows = []
+    for name in others:
+        sub = ok[keys == name]
+        for h, r in sorted(zip(_num(sub, "h"), sub.to_dict("records"), strict=True), key=lambda t: -t[0]):
+            base = ref.get(float(h))
+            if base is None:
+                continue
+            row = [name, fmt(h)]
+            for q in names:
+                v, b = _float(r.get(f"q_{q}_value"), float("nan")), _float(base.get(f"q_{q}_value"), float("nan"))
+                row.append(f"{100 * (v - b) / abs(b):+.2f} %" if np.isfinite(v) and np.isfinite(b) and b != 0 else "-")
+            rows.append(row)
+    if rows:
+        ctx.doc.table(["label", "h", *names], rows)
 
 
 def _quantities(ctx: _Ctx) -> None:
