@@ -46,10 +46,16 @@ def test_pd_bench_command_prints_numba_and_numpy_rates(cli, tmp_path):
 def test_sph_bench_command_reports_particle_steps(cli, tmp_path):
     code, out, err = cli("bench", "--suite", "sph", "--sizes", "300", "--steps", "50", "--out", tmp_path)
     assert code == 0, err
-    (row,) = json.loads((tmp_path / "bench_sph.json").read_text())["rows"]
+    ul, tl = json.loads((tmp_path / "bench_sph.json").read_text())["rows"]
     # k = 5 particles through the thickness: 10 k^2 body particles and 3 k clamped ones
-    assert row["k"] == 5 and row["n_particles"] == 265 and row["steps"] == 50 and row["status"] == "ok"
-    assert row["particle_steps_per_s"] > 0 and "particle-steps" not in out.splitlines()[0]
+    for row in (ul, tl):
+        assert row["k"] == 5 and row["n_particles"] == 265 and row["steps"] == 50 and row["status"] == "ok"
+        assert row["particle_steps_per_s"] > 0 and row["evaluations_per_step"] == 1
+    # the work per step beside the rate (issue 11): TL builds its neighbour list once; UL (the scheme
+    # of PySPH's example) rebuilds when a particle moved half the skin: at least once
+    assert (ul["code"], tl["code"]) == ("meshverify UL", "meshverify TL")
+    assert tl["searches_per_step"] == 1 / 50 and ul["searches_per_step"] >= 1 / 50
+    assert "particle-steps" not in out.splitlines()[0] and "evals/step" in out
 
 
 @pytest.mark.slow

@@ -254,19 +254,40 @@ def _run_sph_case(case: dict) -> dict:
     dx = 0.02 / k
     dt = 0.5 * 1.3 * dx / 64.85  # half of h / c_p: below the stable step at every resolution
 
+    formulation = case.get("formulation", "total_lagrangian")
+    effects = dict(SPH_FORMULATIONS[formulation])
+
     def scene(n_steps: int) -> dict:
         return {"name": "bench-sph", "problem": {"name": "oscillating_plate"}, "nodes": {"kind": "grid", "spacing": dx},
-                "method": {"name": "sph", "formulation": "total_lagrangian"},
-                "effects": {"dynamics": {"dt": dt, "t_end": n_steps * dt}},
+                "method": {"name": "sph", "formulation": formulation, "kernel": "cubic_spline", "h_ratio": 1.3},
+                "effects": {**effects, "dynamics": {"dt": dt, "t_end": n_steps * dt}},
                 "outputs": {"norms": [], "vtu": False, "quantities": False}}
 
     run_scene(scene_from_dict(scene(5)))  # warm-up: compiled kernels loaded, not timed
     record = run_scene(scene_from_dict(scene(steps)))
+    if record["status"] != "ok":
+        return {"code": f"meshverify {SPH_CODES[formulation]}", "status": "failed", "error": record.get("error")}
     n_total = record["n_nodes"] + 3 * k  # body particles + the clamped layers that the loop also visits
     seconds = record["timings"]["solve"]
-    return {"code": "meshverify", "k": k, "n_particles": n_total, "steps": record["dynamics"]["steps"],
-            "seconds": seconds, "particle_steps_per_s": n_total * record["dynamics"]["steps"] / seconds,
+    dyn = record["dynamics"]
+    n_steps = dyn["steps"]
+    return {"code": f"meshverify {SPH_CODES[formulation]}", "formulation": formulation, "k": k,
+            "n_particles": n_total, "steps": n_steps, "seconds": seconds,
+            "particle_steps_per_s": n_total * n_steps / seconds,
+            "evaluations_per_step": dyn.get("force_evaluations_per_step", 1),
+            "searches_per_step": dyn.get("neighbour_searches", 1) / max(n_steps, 1),
             "status": record["status"], "error": record.get("error")}
+
+
+#: meshverify's SPH formulations in the bench: the effects that make each one the scheme it is compared as
+SPH_FORMULATIONS = {
+    # Gray, Monaghan & Swift 2001, the scheme of PySPH's oscillating-plate example: artificial viscosity
+    # and artificial stress with PySPH's example values (alpha = 1, beta = 1, epsilon = 0.3, n = 4)
+    "updated_lagrangian": {"artificial_viscosity": {"alpha": 1.0, "beta": 1.0},
+                           "artificial_stress": {"epsilon": 0.3, "n": 4}},
+    "total_lagrangian": {},
+}
+SPH_CODES = {"updated_lagrangian": "UL", "total_lagrangian": "TL"}
 
 
 def _run_pysph(python: str, n_particles: int, steps: int, openmp: bool) -> dict:
@@ -297,37 +318,50 @@ def sph_bench(sizes: Iterable[float], steps: int | Iterable[int], pysph_python: 
     rows = []
     for n, n_steps in zip(sizes, steps_list, strict=True):
         k = plate_thickness_count(n)
-        with ctx.Pool(1) as pool:
-            ours = pool.apply(_run_sph_case, ({"k": k, "steps": n_steps},))
-        rows.append(ours)
-        if progress:
-            progress(ours)
+        ours = []
+        for formulation in SPH_FORMULATIONS:
+            with ctx.Pool(1) as pool:
+                row = pool.apply(_run_sph_case, ({"k": k, "steps": n_steps, "formulation": formulation},))
+            rows.append(row)
+            ours.append(row)
+            if progress:
+                progress(row)
         if pysph_python:
-            for openmp in (False, True):
-                theirs = _run_pysph(pysph_python, ours["n_particles"], n_steps, openmp)
-                rows.append(theirs)
-                if progress:
-                    progress(theirs)
-                if theirs["status"] == "ok" and ours["status"] == "ok":
-                    key = "vs_pysph_openmp" if openmp else "vs_pysph_serial"
-                    ours[key] = ours["particle_steps_per_s"] / theirs["particle_steps_per_s"]
+            # PySPH's example is the updated-Lagrangian Gray et al. scheme: like for like with meshverify UL;
+            # the TL row is compared per particle-step only (another formulation, said so on the page)
+            theirs = _run_pysph(pysph_python, ours[0].get("n_particles", int(n)), n_steps, False)
+            theirs.setdefault("evaluations_per_step", 2)  # EPEC: predictor and corrector evaluations
+            rows.append(theirs)
+            if progress:
+                progress(theirs)
+            if theirs["status"] == "ok":
+                for row in ours:
+                    if row["status"] == "ok":
+                        row["vs_pysph"] = row["particle_steps_per_s"] / theirs["particle_steps_per_s"]
+                        row["vs_pysph_per_evaluation"] = row["vs_pysph"] * theirs["evaluations_per_step"] \
+                            / row["evaluations_per_step"]
     return rows
 
 
 def format_sph_bench(rows: list[dict]) -> str:
-    head = f"{'code':15s} {'particles':>9s} {'steps':>6s} {'seconds':>8s} {'p-steps/s':>10s} {'x PySPH':>15s}"
+    head = (f"{'code':15s} {'particles':>9s} {'steps':>6s} {'evals/step':>10s} {'NNPS/step':>9s} {'seconds':>8s} "
+            f"{'p-steps/s':>10s} {'x PySPH':>8s} {'x per eval':>10s}")
     lines = [head, "-" * len(head)]
     for r in rows:
         if r.get("status") != "ok":
-            lines.append(f"{r.get('code', '?'):12s} failed: {r.get('error')}")
+            lines.append(f"{r.get('code', '?'):15s} failed: {r.get('error')}")
             continue
         code = r["code"] + (" (OpenMP)" if r.get("openmp") else "")
-        ratio = ""
-        if "vs_pysph_serial" in r:
-            ratio = f"{r['vs_pysph_serial']:.1f} / {r.get('vs_pysph_openmp', float('nan')):.1f}"
-        lines.append(f"{code:15s} {r['n_particles']:9d} {r['steps']:6d} {r['seconds']:8.2f} "
-                     f"{r['particle_steps_per_s']:10.3g} {ratio:>15s}")
-    lines.append("x PySPH: meshverify's particle-steps/s over PySPH serial / OpenMP at the same count and steps")
+        nnps = r.get("searches_per_step")
+        ratio = f"{r['vs_pysph']:8.2f}" if "vs_pysph" in r else f"{'':8s}"
+        per_eval = f"{r['vs_pysph_per_evaluation']:10.2f}" if "vs_pysph_per_evaluation" in r else f"{'':10s}"
+        lines.append(f"{code:15s} {r['n_particles']:9d} {r['steps']:6d} {r.get('evaluations_per_step', 0):10d} "
+                     f"{nnps if nnps is not None else float('nan'):9.3f} {r['seconds']:8.2f} "
+                     f"{r['particle_steps_per_s']:10.3g} {ratio} {per_eval}")
+    lines.append("x PySPH: particle-steps/s over PySPH's (serial) at the nearest particle count and the same steps; "
+                 "x per eval: the same per force evaluation. Like for like: meshverify UL (Gray et al., artificial "
+                 "viscosity and stress) against PySPH's example, the same scheme; TL is another formulation (one "
+                 "neighbour search in all).")
     return "\n".join(lines)
 
 

@@ -204,6 +204,11 @@ def solve(ctx: RunContext) -> ParticleSolution:
                               "plastic_dissipation": float(history["plastic_dissipation"][-1])}
         # particles are cell centres: the material surface lies half a spacing beyond the outer ones
         info["surface_offset"] = 0.5 * ps.spacing
+        # the work per step, for like-for-like speed comparisons: velocity Verlet evaluates the forces
+        # once per step; the neighbour list is built once (total-Lagrangian) or whenever a particle has
+        # moved half the skin since the last build (updated-Lagrangian)
+        info["force_evaluations_per_step"] = 1
+        info["neighbour_searches"] = int(model.rebuilds) if ul else 1
         if wall is not None:
             info["contact"] = {"impulse": wall.impulse, "t_first": wall.t_first, "t_last": wall.t_last,
                                "contact_loss": float(-history["constraint_work"][-1])}
