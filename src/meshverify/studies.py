@@ -353,8 +353,6 @@ def _run_one(kind: str, run: Run, out: Path, t0: float, repeat: int = 1) -> dict
             record.update(mode_png=str(out.name) + "/lowest_mode.png", version=__version__, code=code_fingerprint())
             _write_json(out / "result.json", record)
         else:
-            from .run import run_scene
-
             warmed = _warm_up(run.label, scene) if kind == "run" else False
             record = _timed(scene, out, repeat if kind == "run" else 1)
             record.setdefault("cost", {})["warm"] = warmed
