@@ -220,7 +220,10 @@ def test_patch_on_a_users_mesh_file(tmp_path):
     pts = make_nodes(QuadDomain.box(0, 1, 0, 1), "random", 0.1, seed=7).points
     path = tmp_path / "user.msh"
     meshio.write(path, meshio.Mesh(np.column_stack([pts, np.zeros(len(pts))]), [("triangle", Delaunay(pts).simplices)]))
-    for method in ({"name": "rkpm", "integration": "scni"}, {"name": "fem", "element": "P1"}):
+    # support 2.1: at 2 the random layout leaves a hole, (0.529, 0.404) within reach of 2 nodes only,
+    # where u_h is undefined; the norm rule's 8 x 9 points per cell find it (the error names the point and
+    # "supports scaled by 1.05")
+    for method in ({"name": "rkpm", "integration": "scni", "support": 2.1}, {"name": "fem", "element": "P1"}):
         record = run_scene(scene_from_dict({"problem": {"name": "patch_linear"},
                                             "nodes": {"kind": "file", "file": str(path)}, "method": method}))
         assert record["status"] == "ok" and record["n_nodes"] == len(pts)
