@@ -277,6 +277,7 @@ def solve(ctx: RunContext) -> FemSolution:
     sol = solve_on_mesh(problem, mesh, element, opts.get("solver", "auto"), int(opts.get("intorder", 0)),
                         phase=ctx.phase, body_force=ctx.body_force if ctx.scene.effects else None,
                         spacing=nodes.spacing)
+    ctx.linear_solver = {"direct": "superlu", "skfem": "spsolve"}.get(sol.info["solver"], sol.info["solver"])
     ctx.notes.append(f"fem: {element} on {sol.info['n_elements']} elements, {sol.n_dof} dofs, "
                      f"{sol.info['solver']} solver")
     return sol

@@ -33,6 +33,7 @@ def test_the_ordering_follows_the_stencil(monkeypatch, problem, method, spacing,
         return lu
 
     monkeypatch.setattr(linalg, "have_pardiso", lambda: False)
+    monkeypatch.setattr(linalg, "have_cholmod", lambda: False)  # SuperLU is the fallback this test is about
     monkeypatch.setattr(linalg.spla, "splu", spy)
     rec = run_scene(scene_from_dict({"problem": {"name": problem}, "method": method,
                                      "nodes": {"kind": "grid", "spacing": spacing}, "outputs": {"vtu": False}}))

@@ -50,3 +50,36 @@ def test_triangle_fem_norm_accuracy_is_limited_by_the_gradient_jump():
     s, t, w = _cell_rule(np.linspace(0, 1, ns + 1), np.linspace(0, 1, nt + 1), 5)
     x, det = problem.domain.map(s, t)
     assert _deviation(problem, solution, 1.0, quadrature=(x, w * det))["energy"] > 1e-2
+
+
+def _beam_errors(integration: str, h: float) -> dict:
+    scene = scene_from_dict({"problem": {"name": "timoshenko_beam"},
+                             "nodes": {"kind": "perturbed", "jitter": 0.2, "seed": 1, "spacing": h},
+                             "method": {"name": "rkpm", "integration": integration},
+                             "outputs": {"norms": ["energy", "energy_smoothed"], "vtu": False}})
+    record, _ = run_scene_with_solution(scene)
+    assert record["status"] == "ok", record.get("error")
+    return record["errors"]
+
+
+@pytest.mark.slow
+def test_scni_converges_at_rate_one_in_its_own_smoothed_strain_energy():
+    """Issue 11 item 2: on perturbed nodes (jitter 0.2) SCNI's raw-gradient energy error is
+    pre-asymptotic (halvings 0.50, 0.47 over h = 2 .. 0.5: a regression guard), while the energy of
+    its own smoothed strain, the norm its stiffness is built from, converges at the theory's rate 1
+    (linear basis) from the start (halvings 1.12, 0.86; 1.01 from 0.5 to 0.25)."""
+    hs = [2.0, 1.0, 0.5]
+    errs = [_beam_errors("scni", h) for h in hs]
+    smoothed = np.polyfit(np.log(hs), np.log([e["energy_smoothed"] for e in errs]), 1)[0]
+    raw = np.polyfit(np.log(hs), np.log([e["energy"] for e in errs]), 1)[0]
+    assert abs(smoothed - 1.0) < 0.2 and raw < 0.7, (smoothed, raw)
+    assert all(e["energy_smoothed"] < e["energy"] / 2 for e in errs)
+
+
+def test_energy_smoothed_is_reported_by_smoothed_schemes_only_and_exact_on_the_patch():
+    assert "energy_smoothed" not in _beam_errors("gauss", 4.0)
+    scene = scene_from_dict({"problem": {"name": "patch_linear"}, "nodes": {"kind": "perturbed", "spacing": 0.25},
+                             "method": {"name": "rkpm", "integration": "scni"},
+                             "outputs": {"norms": ["energy_smoothed", "l2"], "vtu": False}})
+    record, _ = run_scene_with_solution(scene)
+    assert record["errors"]["energy_smoothed"] < 1e-10 and record["errors"]["l2"] < 1e-10

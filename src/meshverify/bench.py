@@ -128,7 +128,6 @@ def _exit_with_parent() -> None:
 
 def _run_case(case: dict) -> dict:
     _exit_with_parent()
-    from .linalg import have_pardiso
     from .loader import scene_from_dict
     from .run import run_scene
 
@@ -155,22 +154,8 @@ def _run_case(case: dict) -> dict:
         "t_verify": (record.get("cost") or {}).get("t_verify"),
         "peak_rss_mb": (record.get("cost") or {}).get("peak_rss_mb"),
         "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
-        "direct_solver": _solver_used(case["method"], record["n_dof"] or 0, have_pardiso()),
+        "direct_solver": record.get("linear_solver") or "-",  # what ran, as the run recorded it
     }
-
-
-def _solver_used(method: dict, n_dof: int, pardiso: bool) -> str:
-    """The linear solver the method's ``solver`` option selects at this size: an explicit choice as
-    given; "auto" is AMG-CG from 1e6 unknowns, else PARDISO for RKPM when installed, else SuperLU
-    (the FEM reference's direct solver is always SuperLU)."""
-    choice = method.get("solver", "auto")
-    if choice == "skfem":
-        return "spsolve"
-    if choice != "auto":
-        return "superlu" if choice == "direct" else str(choice)
-    if n_dof >= 1_000_000:
-        return "amg"
-    return "pardiso" if pardiso and method.get("name") == "rkpm" else "superlu"
 
 
 def run_bench(cases: list[dict], progress: Callable[[int, int, dict], None] | None = None) -> list[dict[str, Any]]:

@@ -34,6 +34,8 @@ class RunContext:
     timings: dict[str, float] = field(default_factory=lambda: dict.fromkeys(PHASES, 0.0))
     effects_ran: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    #: the linear solver that ran (static implicit methods set it: "cholmod", "superlu", "amg", ...)
+    linear_solver: str | None = None
 
     @property
     def options(self) -> dict[str, Any]:

@@ -25,7 +25,7 @@ from typing import Any
 __all__ = ["code_fingerprint", "fingerprint_key", "DEPENDENCIES"]
 
 #: the libraries whose numbers can change a result
-DEPENDENCIES = ("numpy", "scipy", "scikit-fem", "numba", "meshio", "sympy", "pyamg", "shapely", "pypardiso")
+DEPENDENCIES = ("numpy", "scipy", "scikit-fem", "numba", "meshio", "sympy", "pyamg", "shapely", "cvxopt", "pypardiso")
 _PACKAGES = ("meshverify", "fem_reference")
 
 

@@ -16,6 +16,15 @@ the cells, to round-off). With e = u - u_h:
     energy  = sqrt(a(e, e)) / sqrt(a(u, u))         (a = int eps:sigma for elasticity; = h1 for Poisson)
     max_abs = max over the quadrature points of |e(x)|   (absolute, Euclidean over components)
     nodal   = sqrt(sum_I V_I |e(x_I)|^2) / sqrt(sum_I V_I |u(x_I)|^2)   (particle methods)
+    energy_smoothed = sqrt(a~(e, e)) / sqrt(a~(u, u)), a~(v, v) = sum_L A_L W(grad~ v(L))   (smoothed schemes)
+
+``energy_smoothed`` is the energy of a smoothed nodal integration's own strain (SCNI, MSCNI): W the
+strain energy density (|g|^2 for Poisson), grad~ v(L) = (1/A_L) oint_{dOmega_L} v n the gradient
+smoothed over cell L, applied alike to u_h and to the exact u (``Solution.smoothed_gradient``). It
+is the norm the SCNI stiffness is built from, so it shows what SCNI converges in where the raw RK
+gradient (h1, energy) is still pre-asymptotic: the odd-even pattern that the smoothing cannot see
+(Puso et al. 2008) counts in the raw norms and not in this one. Methods without smoothing do not
+report it.
 """
 
 from __future__ import annotations
@@ -67,6 +76,14 @@ def error_norms(
     norms = [n for n in norms if n != "nodal"]
     if not norms:
         return {}
+    out: dict[str, float] = {}
+    if "energy_smoothed" in norms:
+        smoothed = solution.smoothed_gradient()
+        if smoothed is not None:
+            out["energy_smoothed"] = _smoothed_energy(problem, smoothed)
+        norms = [n for n in norms if n != "energy_smoothed"]
+        if not norms:
+            return out
     x, w = quadrature if quadrature is not None else problem.domain.quadrature(h, QUAD_ORDER)
     sums = dict.fromkeys(("e0", "u0", "e1", "u1", "ea", "ua"), 0.0)
     max_abs = 0.0
@@ -92,7 +109,6 @@ def error_norms(
                 sums["ua"] += float(np.dot(ws, problem.material.energy_density(g)))
             else:
                 sums["ea"], sums["ua"] = sums["e1"], sums["u1"]
-    out: dict[str, float] = {}
     if "l2" in norms:
         out["l2"] = _ratio(np.sqrt(sums["e0"]), np.sqrt(sums["u0"]))
     if "h1" in norms:
@@ -102,6 +118,19 @@ def error_norms(
     if "max_abs" in norms:
         out["max_abs"] = max_abs
     return out
+
+
+def _smoothed_energy(problem: Problem, sg) -> float:
+    """``energy_smoothed`` of the module doc from a ``SmoothedGradient``."""
+    u = problem.exact_u(sg.points)  # (q, ncomp)
+    g = np.stack([sg.Sx @ u, sg.Sy @ u], axis=2)  # (n, ncomp, 2): the exact field smoothed alike
+    ge = g - sg.grad_h
+    if problem.kind == "elasticity":
+        density = problem.material.energy_density
+        num, den = np.dot(sg.areas, density(ge)), np.dot(sg.areas, density(g))
+    else:
+        num, den = np.dot(sg.areas, np.sum(ge * ge, axis=(1, 2))), np.dot(sg.areas, np.sum(g * g, axis=(1, 2)))
+    return _ratio(float(np.sqrt(num)), float(np.sqrt(den)))
 
 
 def nodal_error(problem: Problem, points: np.ndarray, values: np.ndarray, volumes: np.ndarray) -> float:

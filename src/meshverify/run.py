@@ -220,6 +220,7 @@ def run_scene_with_solution(scene: Scene, out: str | Path | None = None) -> tupl
     try:
         with clock("solution"):
             solution = solve(ctx, method)
+        record["linear_solver"] = ctx.linear_solver
         with clock("verify"), ctx.phase("post"):
             measure(record, ctx, solution)
             if scene.outputs.vtu:
@@ -330,7 +331,7 @@ def _new_record(scene: Scene, problem, method: Method, ctx: RunContext) -> dict[
         "scene": scene.to_dict(), "scene_key": scene.key(), "problem": problem.name, "method": method.name,
         "n_nodes": None, "n_dof": None, "h": scene.nodes.spacing, "errors": {}, "quantities": {},
         "timings": {}, "effects": [], "status": "ok", "version": __version__, "code": code_fingerprint(),
-        "notes": ctx.notes,
+        "notes": ctx.notes, "linear_solver": None,
     }
 
 

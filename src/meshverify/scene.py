@@ -18,7 +18,7 @@ from .material import Material
 __all__ = ["Scene", "ProblemSpec", "NodeSpec", "MethodSpec", "OutputSpec", "FIELDS", "NORMS"]
 
 FIELDS = ("u", "exact", "error", "grad", "strain", "stress", "velocity", "density", "damage", "dilatation", "eps_p")
-NORMS = ("l2", "h1", "energy", "max_abs", "nodal")
+NORMS = ("l2", "h1", "energy", "max_abs", "nodal", "energy_smoothed")
 
 
 def _freeze(d: dict[str, Any]) -> MappingProxyType:

@@ -4,12 +4,30 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 
-__all__ = ["Solution"]
+__all__ = ["Solution", "SmoothedGradient"]
+
+
+@dataclass(frozen=True)
+class SmoothedGradient:
+    """A smoothed nodal integration's own gradients (SCNI, MSCNI; Chen et al. 2001): per smoothing
+    cell L of area A_L, grad~ u_h(L) = (1/A_L) oint_{dOmega_L} u_h n dGamma.
+
+    ``areas`` (n,); ``grad_h`` (n, ncomp, 2) the smoothed gradients of u_h; ``Sx``, ``Sy`` (n, q)
+    the smoothing applied to any field f from its values at the cells' edge quadrature
+    ``points`` (q, 2): grad~ f(L) = (Sx @ f(points), Sy @ f(points)) [L]."""
+
+    areas: np.ndarray
+    grad_h: np.ndarray
+    Sx: sp.csr_matrix
+    Sy: sp.csr_matrix
+    points: np.ndarray
 
 
 class Solution(ABC):
@@ -48,6 +66,10 @@ class Solution(ABC):
 
     @abstractmethod
     def gradient(self, x: np.ndarray) -> np.ndarray: ...
+
+    def smoothed_gradient(self) -> SmoothedGradient | None:
+        """The scheme's own smoothed gradients where it has them (the norm ``energy_smoothed``)."""
+        return None
 
     def evaluate_and_gradient(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Both at once; methods whose evaluation shares work between the two override this."""

@@ -687,7 +687,7 @@ def environment() -> dict[str, Any]:
 
     pkgs = {}
     for name in ("meshverify", "numpy", "scipy", "scikit-fem", "numba", "shapely", "pandas", "matplotlib", "pyamg",
-                 "pypardiso", "dask"):
+                 "cvxopt", "pypardiso", "dask"):
         try:
             pkgs[name] = version(name)
         except PackageNotFoundError:
@@ -713,7 +713,7 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
         for k, v in run.swept.items():
             row[k] = v if not isinstance(v, list | dict) else json.dumps(v)
         errs = rec.get("errors", {}) or {}
-        for n in ("l2", "h1", "energy", "max_abs", "nodal"):
+        for n in ("l2", "h1", "energy", "max_abs", "nodal", "energy_smoothed"):
             row[f"err_{n}"] = errs.get(n, np.nan)
         for ph in ("nodes", "neighbors", "shape", "assemble", "solve", "post", "total"):
             row[f"t_{ph}"] = (rec.get("timings") or {}).get(ph, np.nan)

@@ -35,10 +35,14 @@ class BoundaryOperators(Operators):
 
 @dataclass(frozen=True)
 class IntegrationRule:
-    """Domain operators, boundary operators by part name, facts about the scheme (``info``), and
-    optional stabilisation operators whose energy sum_q w_q B_q^T D B_q is added to K."""
+    """Domain operators, boundary operators by part name, facts about the scheme (``info``),
+    optional stabilisation operators whose energy sum_q w_q B_q^T D B_q is added to K, and for
+    smoothed schemes the smoothing itself (``smoothing``: applied to the exact field by the norm
+    ``energy_smoothed``)."""
 
     domain: Operators
     boundary: dict[str, BoundaryOperators]
     info: dict
     stabilization: Operators | None = None
+    #: smoothed schemes: (Sx, Sy, points) with domain.Bx = Sx @ Phi(points) (see SmoothedGradient)
+    smoothing: tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray] | None = None

@@ -117,7 +117,7 @@ def scni_rule(
             shape_fn, n_edge, stabilization,
         )
         info.update(subcells=n_sub, stabilization=stabilization)
-    return IntegrationRule(dom, boundary, info, stab)
+    return IntegrationRule(dom, boundary, info, stab, smoothing=(Sx, Sy, pts))
 
 
 def _subcell_stabilization(x_nodes, vertices, edges, inc_cell, inc_edge, inc_sign, pts, w, normal, Phi_e,

@@ -20,15 +20,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..context import RunContext
-from ..errors import SolveError
 from ..integration import get_scheme, schemes
 from ..integration.gauss import gauss_rule
 from ..integration.rule import IntegrationRule, Operators
 from ..kernels import WINDOWS
-from ..linalg import direct_solve, have_pardiso
+from ..linalg import SPD_SOLVERS, spd_solve
 from ..methods import Method, register_method
 from ..schema import Option
-from ..solution import Solution
+from ..solution import SmoothedGradient, Solution
 from .shape import RKShape, SingularMomentError, rk_shape_functions
 
 __all__ = ["RKSolution", "solve", "assemble", "options", "label"]
@@ -39,10 +38,16 @@ class RKSolution(Solution):
 
     method = "rkpm"
 
-    def __init__(self, nodes: np.ndarray, coeffs: np.ndarray, shape_fn, domain, chunk: int = 50_000):
+    def __init__(self, nodes: np.ndarray, coeffs: np.ndarray, shape_fn, domain, chunk: int = 50_000,
+                 smoothed: SmoothedGradient | None = None):
         self._nodes, self._coeffs, self._shape_fn, self._domain = nodes, coeffs, shape_fn, domain
         self.n_components = coeffs.shape[1]
         self._chunk = chunk
+        self._smoothed = smoothed
+
+    def smoothed_gradient(self) -> SmoothedGradient | None:
+        """SCNI / MSCNI: the smoothed gradients of u_h per Voronoi cell (the norm ``energy_smoothed``)."""
+        return self._smoothed
 
     @property
     def nodes(self) -> np.ndarray:
@@ -175,22 +180,14 @@ def assemble(rule: IntegrationRule, problem, bc: str = "nitsche", beta0: float =
     return sp.csr_matrix(K), np.asarray(f).ravel()
 
 
-def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str) -> np.ndarray:
-    n = K.shape[0]
-    if solver == "amg" or (solver == "auto" and n > 1_000_000):
-        import pyamg
-
-        ml = pyamg.smoothed_aggregation_solver(K, symmetry="symmetric", max_coarse=500)
-        residuals: list[float] = []
-        x = ml.solve(f, tol=1e-10, accel="cg", maxiter=500, residuals=residuals)
-        if residuals[-1] > 1e-8 * max(residuals[0], 1e-300):
-            raise SolveError(f"AMG-CG did not converge: relative residual {residuals[-1] / residuals[0]:.2e} "
-                             f"after {len(residuals)} iterations (try method.solver = 'direct')")
-        return x
-    if solver == "pardiso" and not have_pardiso():
-        raise SolveError("method.solver = 'pardiso' needs the optional package pypardiso (pip install -e '.[fast]')")
-    # PARDISO when installed (SCNI, 2e5 dofs: 26 s against 50 s for SuperLU), else SuperLU/MMD
-    return direct_solve(K, f, "superlu" if solver == "direct" else "auto")
+def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str, points: np.ndarray | None = None,
+                  info: dict | None = None) -> np.ndarray:
+    """d = K^-1 f by ``meshverify.linalg.spd_solve`` (K is symmetric positive definite for every
+    scheme with Nitsche or penalty conditions): with the nodes ``points`` for the nested-dissection
+    ordering and the AMG near-null space; ``solver`` is ``method.solver``, the size rule
+    ``linalg.choose_spd_solver`` (CHOLMOD, else PARDISO, else SuperLU, AMG-CG above each one's limit);
+    ``info`` receives the solver that ran."""
+    return spd_solve(K, f, points, solver, info=info)
 
 
 def shape_function_of(opts: dict, nodes) -> Callable[[np.ndarray, bool], RKShape]:
@@ -297,10 +294,17 @@ def solve(ctx: RunContext) -> RKSolution:
             U = _value_operators(rule.domain.Phi, problem.n_components)
             f = f + sum(U[c].T @ (rule.domain.weights * b[:, c]) for c in range(problem.n_components))
     with ctx.phase("solve"):
-        d = _solve_linear(K, f, opts["solver"])
+        facts: dict = {}
+        d = _solve_linear(K, f, opts["solver"], nodes.points, facts)
+    ctx.linear_solver = facts.get("solver")
     coeffs = d.reshape(problem.n_components, -1).T.copy()
-    ctx.notes.append(f"integration {integration}: {rule.info}")
-    return RKSolution(nodes.points, coeffs, base_fn, problem.domain)
+    ctx.notes.append(f"integration {integration}: {rule.info}; linear solver {ctx.linear_solver}")
+    smoothed = None
+    if rule.smoothing is not None:  # the scheme's own smoothed gradients (the norm energy_smoothed)
+        Sx, Sy, pts = rule.smoothing
+        grad = np.stack([rule.domain.Bx @ coeffs, rule.domain.By @ coeffs], axis=2)  # (n, ncomp, 2)
+        smoothed = SmoothedGradient(rule.domain.weights, grad, Sx, Sy, pts)
+    return RKSolution(nodes.points, coeffs, base_fn, problem.domain, smoothed=smoothed)
 
 
 _COMMON_OPTIONS = {
@@ -311,8 +315,9 @@ _COMMON_OPTIONS = {
     "window": Option("str", "cubic_bspline", "window function", choices=tuple(WINDOWS)),
     "bc": Option("str", "nitsche", "essential boundary conditions", choices=("nitsche", "penalty")),
     "beta": Option("float", 100.0, "Nitsche/penalty parameter beta0 (beta = beta0 E / h)", low=0.0),
-    "solver": Option("str", "auto", "linear solver (auto: PARDISO if installed, else SuperLU, up to 1e6 dofs; "
-                     "then AMG-CG)", choices=("auto", "direct", "pardiso", "amg")),
+    "solver": Option("str", "auto", "linear solver (auto: CHOLMOD Cholesky with a nested-dissection ordering if "
+                     "cvxopt is installed, up to 6e5 dofs, else PARDISO if installed, up to 6e5 dofs, else SuperLU "
+                     "up to 2.2e5 dofs; then AMG-CG; direct: SuperLU)", choices=SPD_SOLVERS),
 }
 
 
