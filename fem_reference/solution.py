@@ -25,6 +25,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit, prange
 from scipy.spatial import cKDTree
 from skfem import Mesh
 from skfem.assembly import Dofs
@@ -85,6 +86,7 @@ class FemSolution(Solution):
         self._reach = float(np.max(np.linalg.norm(self._xg - centroids[:, None, :], axis=0))) * (1 + 1e-9)
         self._tree = cKDTree(self._centroids)
         self._cells = CellList(self._centroids, self._reach)
+        self._affine_maps = self._straight_triangle_maps()
         self._cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
     # ---- Solution interface -------------------------------------------------------------
@@ -223,18 +225,41 @@ class FemSolution(Solution):
         self._cache = (x.copy(), t, X)
         return t, X
 
+    def _straight_triangle_maps(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(x0 (nel, 2), J^-1 (nel, 2, 2)) of x = x0 + J X when every element is a straight triangle
+        (MeshTri1, or MeshTri2 whose mid-edge nodes sit at the edge midpoints: P2 on polygons), for
+        the compiled point location; None for quads and curved triangles (Newton on the map)."""
+        if not self._tri:
+            return None
+        xg = self._xg
+        if xg.shape[1] == 6:  # skfem's MeshTri2: vertices 0, 1, 2, then the nodes of edges 01, 12, 02
+            h = float(np.max(np.abs(xg[:, 1] - xg[:, 0]))) or 1.0
+            mids = [(3, 0, 1), (4, 1, 2), (5, 0, 2)]
+            if any(np.max(np.abs(xg[:, k] - 0.5 * (xg[:, a] + xg[:, b]))) > 1e-12 * h for k, a, b in mids):
+                return None
+        elif xg.shape[1] != 3:
+            return None
+        x0 = xg[:, 0].T.copy()
+        J = np.stack([xg[:, 1] - xg[:, 0], xg[:, 2] - xg[:, 0]], axis=2).transpose(1, 0, 2)  # (nel, 2, 2): [a, b]
+        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        if np.any(np.abs(det) < 1e-300):
+            return None
+        inv = np.stack([np.stack([J[:, 1, 1], -J[:, 0, 1]], 1), np.stack([-J[:, 1, 0], J[:, 0, 0]], 1)], 1)
+        return x0, np.ascontiguousarray(inv / det[:, None, None])
+
     def _locate_chunk(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        m, nel = len(x), self._xg.shape[2]
+        m = len(x)
         best_t = np.zeros(m, dtype=np.int64)
         best_X = np.zeros((2, m))
         best_v = np.full(m, np.inf)
+        cells = self._cells
+        if self._affine_maps is not None and cells.usable:  # straight triangles: round 1 compiled, no Newton
+            _locate_affine(np.ascontiguousarray(x), cells.lo, cells.r, cells.dims, cells.start, cells.order,
+                           *self._affine_maps, INSIDE_TOL, best_t, best_X, best_v)
+            return self._kdtree_rounds(x, best_t, best_X, best_v)
 
         def try_rank(pts: np.ndarray, t: np.ndarray) -> None:
-            X, ok = self._inverse(x[pts], t)
-            v = np.where(ok, self._violation(X), np.inf)
-            better = v < best_v[pts]
-            idx = pts[better]
-            best_v[idx], best_t[idx], best_X[:, idx] = v[better], t[better], X[:, better]
+            self._try_candidates(x, pts, t, best_t, best_X, best_v)
 
         # round 1: every element whose centroid is within reach (cell list), rank by rank
         pairs = self._cells.pairs(x)
@@ -244,7 +269,23 @@ class FemSolution(Solution):
             if not pts.size:
                 break
             try_rank(pts, pairs.cols[pairs.indptr[pts] + r])
-        # later rounds: nearest centroids for the few outside every element (curved boundaries)
+        return self._kdtree_rounds(x, best_t, best_X, best_v, try_rank)
+
+    def _try_candidates(self, x, pts, t, best_t, best_X, best_v) -> None:
+        """Element t[k] for point pts[k]: keep it where its violation beats the best so far."""
+        X, ok = self._inverse(x[pts], t)
+        v = np.where(ok, self._violation(X), np.inf)
+        better = v < best_v[pts]
+        idx = pts[better]
+        best_v[idx], best_t[idx], best_X[:, idx] = v[better], t[better], X[:, better]
+
+    def _kdtree_rounds(self, x, best_t, best_X, best_v, try_rank=None):
+        """Later rounds: nearest centroids for the few points outside every element (curved
+        boundaries, Delaunay gaps), then the projection of far points; returns (t, X)."""
+        nel = self._xg.shape[2]
+        if try_rank is None:
+            def try_rank(pts: np.ndarray, t: np.ndarray) -> None:
+                self._try_candidates(x, pts, t, best_t, best_X, best_v)
         todo = np.flatnonzero(best_v > INSIDE_TOL)
         start = 0
         for k in (min(k, nel) for k in K_ROUNDS):
@@ -269,3 +310,38 @@ def _inv2(J: np.ndarray) -> np.ndarray:
     """Inverse of stacked 2x2 matrices J (2, 2, m)."""
     det = J[0, 0] * J[1, 1] - J[0, 1] * J[1, 0]
     return np.stack([np.stack([J[1, 1], -J[0, 1]]), np.stack([-J[1, 0], J[0, 0]])]) / det
+
+
+@njit(parallel=True, cache=True)
+def _locate_affine(x, lo, r, dims, start, order, x0, inv, tol, best_t, best_X, best_v):
+    """Per point i (in parallel): X = J_e^-1 (x_i - x0_e) for the elements e whose centroids are
+    binned (cell list of cell size r: ``start``/``order``) in the 3 x 3 cells around x_i, until one
+    contains it (violation <= tol); else the element of least violation. An element containing x_i
+    has its centroid within r of it, so it is among them."""
+    for i in prange(len(x)):
+        bv = np.inf
+        c0 = min(max(int((x[i, 0] - lo[0]) / r), 0), dims[0] - 1)
+        c1 = min(max(int((x[i, 1] - lo[1]) / r), 0), dims[1] - 1)
+        done = False
+        for a in range(max(c0 - 1, 0), min(c0 + 2, dims[0])):
+            if done:
+                break
+            for b in range(max(c1 - 1, 0), min(c1 + 2, dims[1])):
+                if done:
+                    break
+                c = a * dims[1] + b
+                for q in range(start[c], start[c + 1]):
+                    e = order[q]
+                    dx, dy = x[i, 0] - x0[e, 0], x[i, 1] - x0[e, 1]
+                    X0 = inv[e, 0, 0] * dx + inv[e, 0, 1] * dy
+                    X1 = inv[e, 1, 0] * dx + inv[e, 1, 1] * dy
+                    v = max(-X0, -X1, X0 + X1 - 1.0, 0.0)
+                    if v < bv:
+                        bv = v
+                        best_t[i] = e
+                        best_X[0, i] = X0
+                        best_X[1, i] = X1
+                        if v <= tol:
+                            done = True
+                            break
+        best_v[i] = bv
