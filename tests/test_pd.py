@@ -2,9 +2,12 @@
 
 Figures measured when these tests were written (m = 3, exact partial volumes, energy surface
 correction referenced to the continuum): bar tip -0.085 % at dx = L/100 (no volume correction:
-0.7496 F L/(E A), i.e. 4/3 too stiff); plate in tension, nodal error against scikit-fem P2,
-bond-based nu = 1/3: 3.75 / 2.74 / 2.09 % at dx = 1/25, 1/50, 1/100 (rate 0.42); LPS nu = 0.3:
-4.87 / 2.95 % at 1/25, 1/50; energy drift over 10,000 steps at 0.8 of the stable step 1.4e-3
+0.7496 F L/(E A), i.e. 4/3 too stiff); plate in tension, relative nodal error against scikit-fem P2 at
+dx = 1/25, 1/50, 1/100, 1/200: bond-based nu = 1/3 3.753 / 2.739 / 2.086 / 1.74 % (a floor of 1.437 %: the
+m = 3 stencil has nu_eff = 0.3228, E_eff = 1.0078 E), with method.stencil_correction = "isotropic"
+3.020 / 1.859 / 1.047 / 0.559 %, and with load_layer = "row" as well 1.900 / 0.971 / 0.499 / 0.255 %
+(rate 0.97); LPS nu = 0.3 4.866 / 2.947 / 1.661 / 0.891 % (row load: 4.092 / 2.167 / 1.135 % to 1/100);
+energy drift over 10,000 steps at 0.8 of the stable step 1.4e-3
 (bond) and 1.5e-3 (LPS); wave speed -0.36 % at dx = L/200; centre crack at dx = W/50: first break
 1.013 sigma_c, failure 1.061 sigma_c, crack symmetric to the particle.
 """
@@ -89,6 +92,13 @@ def test_bond_based_rejects_a_poisson_ratio_it_cannot_represent():
     assert "1/3" in msg and 'method.model = "lps"' in msg
 
 
+def test_stencil_correction_is_refused_where_it_does_not_apply():
+    with pytest.raises(SceneError) as err:
+        run_scene(scene_from_dict(pd_scene({"name": "plate_tension"}, 0.1, {"model": "lps", "stencil_correction":
+                                                                            "isotropic"}, {"nu": 0.3})))
+    assert str(err.value).startswith("method.stencil_correction = 'isotropic' does not apply to method.model = 'lps'")
+
+
 def test_linear_stiffness_is_the_derivative_of_the_kernel_forces():
     """-K u equals the nonlinear forces for small u (bond and LPS), to O(|u|)."""
     for model, nu in (("bond", NU_BOND), ("lps", 0.3)):
@@ -121,16 +131,32 @@ def _fem_reference(problem: dict, material: dict):
     return get_method("fem").solve(ctx), prob
 
 
-def _plate_errors(model: str, nu: float, spacings) -> tuple[list[float], float]:
+_PLATE: dict = {}
+
+
+def _plate_solution(model: str, nu: float, h: float, **opts):
+    """Body particles x (n, 2), PD displacements u (n, 2), the problem and the system (cached per session)."""
+    key = (model, nu, h, tuple(sorted(opts.items())))
+    if key not in _PLATE:
+        material = {"E": 1.0, "nu": nu, "plane": "stress"}
+        scene = scene_from_dict(pd_scene({"name": "plate_tension"}, h, {"model": model, **opts}, material))
+        prob = scene.build_problem()
+        system = build_system(prob, h, dict(scene.method.options))
+        u, _ = solvers.static_solve(system)
+        body = system.particles.body
+        _PLATE[key] = (system.x[body], u[body], prob, system)
+    return _PLATE[key]
+
+
+def _plate_errors(model: str, nu: float, spacings, **opts) -> tuple[list[float], float]:
+    """Relative nodal errors sqrt(sum |u - u_fem|^2 / sum |u_fem|^2) over the body particles, against
+    scikit-fem P2 (which reproduces the uniform stress field to round-off, checked here), and the
+    fitted rate over ``spacings``."""
     material = {"E": 1.0, "nu": nu, "plane": "stress"}
     fem, prob = _fem_reference({"name": "plate_tension"}, material)
     errors, fem_exact = [], 0.0
     for h in spacings:
-        scene = scene_from_dict(pd_scene({"name": "plate_tension"}, h, {"model": model}, material))
-        system = build_system(prob, h, dict(scene.method.options))
-        u, _ = solvers.static_solve(system)
-        body = system.particles.body
-        x, u = system.x[body], u[body]
+        x, u, _, _ = _plate_solution(model, nu, h, **opts)
         ref = fem.evaluate(x)
         fem_exact = max(fem_exact, float(np.max(np.abs(ref - prob.exact_u(x)))))
         errors.append(float(np.sqrt(np.sum((u - ref) ** 2) / np.sum(ref**2))))
@@ -139,28 +165,231 @@ def _plate_errors(model: str, nu: float, spacings) -> tuple[list[float], float]:
     return errors, rate
 
 
-@pytest.mark.slow
-def test_plate_tension_bond_based_converges_to_fem():
-    errors, rate = _plate_errors("bond", NU_BOND, [1 / 25, 1 / 50, 1 / 100])
-    assert errors[0] > errors[1] > errors[2]
-    assert errors[2] < 0.021  # measured 2.09 % (the issue's bound is 2 %: see the report)
-    assert 0.3 < rate < 0.6  # measured 0.42
+def _local_rates(errors) -> np.ndarray:
+    return np.log2(np.asarray(errors[:-1]) / np.asarray(errors[1:]))
+
+
+def _stencil_floor(prob, x: np.ndarray, E_eff: float, nu_eff: float) -> float:
+    """Relative nodal error of the uniform field of a material with E_eff, nu_eff (what an interior-only
+    stencil with those constants gives on the plate, with no surface effect at all)."""
+    s = float(prob.sigma)
+    biased = np.column_stack([s * x[:, 0] / E_eff, -nu_eff * s * x[:, 1] / E_eff])
+    ex = prob.exact_u(x)
+    return float(np.sqrt(np.sum((biased - ex) ** 2) / np.sum(ex**2)))
+
+
+def _interior_constants(system) -> tuple[float, float, float]:
+    """E_eff / E, nu_eff and C_1212 / mu of the particle nearest the plate centre, from its PD energy density
+    under the uniform strains eps_xx, eps_yy, both, and a shear (u = eps x on every particle)."""
+    x = np.ascontiguousarray(system.x)
+    k = int(np.argmin(np.linalg.norm(x - [0.5, 0.5], axis=1)))
+    pd = ExplicitPD(system)
+    e = 1e-6
+
+    def W(exx, eyy, exy=0.0):
+        u = np.ascontiguousarray(x @ (e * np.array([[exx, exy], [exy, eyy]])).T)
+        return pd.model.forces(x, u, pd.state)[1][k] / e**2
+
+    C11, C22 = 2 * W(1, 0), 2 * W(0, 1)
+    C12 = W(1, 1) - 0.5 * (C11 + C22)
+    mat = system.material
+    return (C11 - C12**2 / C22) / mat.E, C12 / C22, 0.5 * W(0, 0, 1) / mat.mu
+
+
+@pytest.mark.parametrize("model,nu,opts,E_eff,nu_eff", [
+    ("bond", NU_BOND, {}, 1.007783, 0.322789),  # regression guard: the m = 3 exact-partial-volume lattice
+    ("bond", NU_BOND, {"stencil_correction": "isotropic"}, 1.0, NU_BOND),  # theory: corrected by construction
+    ("lps", 0.3, {}, 1.0, 0.3),  # theory: theta exact, a_fix makes diag(1, -1) exact
+])
+def test_interior_stencil_constants(model, nu, opts, E_eff, nu_eff):
+    """The stencil bias of the discrete horizon, measured on the plate system's centre particle (an
+    interior-only uniform strain), equals the moment formula (``pmb.stencil_constants``)."""
+    from meshverify.pd.pmb import stencil_constants
+
+    _, _, _, system = _plate_solution(model, nu, 1 / 25, **opts)
+    E, nu_m, shear = _interior_constants(system)
+    assert E == pytest.approx(E_eff, abs=2e-6) and nu_m == pytest.approx(nu_eff, abs=2e-6)
+    if model == "bond":  # theory: central forces give C_1212 = C_1122 = nu_eff C_1111 and C_1111 = 9/8 E = 3 mu
+        assert shear == pytest.approx(3.0 * nu_m, rel=1e-6)
+        st = stencil_constants(1 / 25, 3 / 25, stencil=opts.get("stencil_correction", "none"))
+        assert st["nu_eff"] == pytest.approx(nu_m, abs=1e-6) and st["E_eff/E"] == pytest.approx(E, abs=1e-6)
+    else:
+        assert shear == pytest.approx(0.963, abs=1e-3)  # regression guard: the pure shear is 3.7 % soft at m = 3
+
+
+def test_bond_stencil_bias_is_a_floor_of_1_44_percent():
+    """The uncorrected bond-based stencil (nu_eff 0.3228, E_eff 1.0078 E) alone gives 1.44 % on the plate,
+    at every spacing (fixed m): no bond-based run without the stencil correction can go below it."""
+    x, _, prob, _ = _plate_solution("bond", NU_BOND, 1 / 25)
+    floor = _stencil_floor(prob, x, 1.007783, 0.322789)
+    assert floor == pytest.approx(0.01437, abs=5e-5)  # regression guard (the formula is exact)
+
+
+def test_plate_tension_bond_isotropic_stencil_coarse():
+    """Fast guard of the stencil-corrected bond-based plate: measured 3.020 / 1.859 % at dx = 1/25, 1/50
+    (uncorrected 3.753 / 2.739 %)."""
+    iso, _ = _plate_errors("bond", NU_BOND, [1 / 25, 1 / 50], stencil_correction="isotropic")
+    plain, _ = _plate_errors("bond", NU_BOND, [1 / 25, 1 / 50])
+    assert iso == pytest.approx([0.03020, 0.01859], abs=2e-4)  # regression guard
+    assert plain == pytest.approx([0.03753, 0.02739], abs=2e-4)  # regression guard
+    assert iso[1] < iso[0] and all(a < b for a, b in zip(iso, plain, strict=True))
+
+
+def _held_plate_error(model: str, nu: float, h: float, held: tuple[str, ...], **opts) -> float:
+    """Relative nodal error of the plate with the parts ``held`` ("right": u_x, "top": u_y) given the exact
+    value on a mirrored layer instead of the traction / the free edge: what is left without them."""
+    material = {"E": 1.0, "nu": nu, "plane": "stress"}
+    scene = scene_from_dict(pd_scene({"name": "plate_tension"}, h, {"model": model, **opts}, material))
+    prob = scene.build_problem()
+    comp = {"right": 0, "top": 1}
+    bcs = [bc for bc in prob.boundary_conditions() if bc.part not in held]
+    bcs += [prob.exact_dirichlet(part, components=(comp[part],)) for part in held]
+    prob.boundary_conditions = lambda: bcs
+    system = build_system(prob, h, dict(scene.method.options))
+    u, _ = solvers.static_solve(system)
+    body = system.particles.body
+    x, u = system.x[body], u[body]
+    ex = prob.exact_u(x)
+    return float(np.sqrt(np.sum((u - ex) ** 2) / np.sum(ex**2)))
+
+
+@pytest.mark.parametrize("model,nu,opts,end_held,all_held", [
+    ("bond", NU_BOND, {"stencil_correction": "isotropic"}, 0.00143, 0.0),
+    ("bond", NU_BOND, {}, 0.01050, 0.0),  # the stencil's nu_eff: 3.2 % of u_y
+    ("lps", 0.3, {}, 0.00554, 0.00444),  # LPS ghosts keep their own truncated families (m, theta)
+])
+def test_plate_error_is_the_load_layer(model, nu, opts, end_held, all_held):
+    """Where the plate's error comes from, dx = 1/25: with the exact u_x held on x = L (no load layer) the
+    stencil-corrected bond-based error falls from 3.02 % to 0.14 % (the free top edge and its corners); with
+    u_y held on the top as well every bond-based variant is exact (theory: a uniform strain is an equilibrium of
+    any homogeneous stencil, and the mirrored layers continue it exactly). Regression guards otherwise."""
+    assert _held_plate_error(model, nu, 1 / 25, ("right",), **opts) == pytest.approx(end_held, abs=2e-5)
+    every = _held_plate_error(model, nu, 1 / 25, ("right", "top"), **opts)
+    if all_held == 0.0:
+        assert every < 1e-10
+    else:
+        assert every == pytest.approx(all_held, abs=2e-5)
+
+
+SPACINGS = [1 / 25, 1 / 50, 1 / 100, 1 / 200]
 
 
 @pytest.mark.slow
-def test_plate_tension_bond_based_below_two_percent_at_dx_1_200():
-    # the issue's bound at the finest level: measured 1.74 % at dx = 1/200 (independent: 1.22 %),
-    # about 25 s of it the sparse LU of 80,000 unknowns (SuperLU)
-    errors, _ = _plate_errors("bond", NU_BOND, [1 / 200])
-    assert errors[0] < 0.02
+def test_plate_tension_bond_based_stalls_at_its_stencil_floor():
+    """Uncorrected bond-based: 3.753 / 2.739 / 2.086 / 1.740 % at dx = 1/25 ... 1/200. Theory-checked: every
+    error is above the stencil floor (1.437 %, ``test_bond_stencil_bias_is_a_floor_of_1_44_percent``) and the
+    local rates fall towards 0; against the field of the stencil's own constants the error converges like the
+    corrected model's."""
+    errors, _ = _plate_errors("bond", NU_BOND, SPACINGS)
+    rates = _local_rates(errors)
+    assert errors == pytest.approx([0.03753, 0.02739, 0.02086, 0.0174], abs=5e-4)  # regression guard
+    assert min(errors) > 0.01437
+    assert rates[0] > rates[1] > rates[2] and rates[2] < 0.35  # measured 0.45, 0.39, 0.26
+    to_biased = []
+    for h in SPACINGS:
+        x, u, prob, _ = _plate_solution("bond", NU_BOND, h)
+        s = float(prob.sigma)
+        biased = np.column_stack([s * x[:, 0] / 1.007783, -0.322789 * s * x[:, 1] / 1.007783])
+        to_biased.append(float(np.sqrt(np.sum((u - biased) ** 2) / np.sum(prob.exact_u(x) ** 2))))
+    assert to_biased[-1] < 0.5 * errors[-1]  # most of the error at 1/200 is the stencil's constants
+
+
+@pytest.mark.slow
+def test_plate_tension_bond_isotropic_below_one_and_a_half_percent_at_dx_1_200():
+    """Bond-based with the isotropic stencil correction: 3.020 / 1.859 / 1.047 / 0.559 % (independent
+    implementation 2.17 / 1.53 / 1.22 % at 1/50 ... 1/200). Theory-checked: below the issue's 1.5 % and the
+    local rate rises towards 1 (a boundary layer of width delta changes the displacements by O(delta))."""
+    errors, _ = _plate_errors("bond", NU_BOND, SPACINGS, stencil_correction="isotropic")
+    rates = _local_rates(errors)
+    assert errors[-1] < 0.015
+    assert errors == pytest.approx([0.03020, 0.01859, 0.01047, 0.00559], abs=2e-4)  # regression guard
+    assert rates[0] < rates[1] < rates[2] and 0.85 < rates[2] < 1.1  # measured 0.70, 0.83, 0.91
+
+
+@pytest.mark.slow
+def test_plate_tension_bond_isotropic_row_load_converges_at_rate_one():
+    """Stencil correction and the load on one row outside x = L (``load_layer = "row"``): 1.900 / 0.971 /
+    0.499 / 0.255 %. Theory-checked: rate 1 at every halving (measured 0.97, 0.96, 0.97)."""
+    errors, _ = _plate_errors("bond", NU_BOND, SPACINGS, stencil_correction="isotropic", load_layer="row")
+    assert errors == pytest.approx([0.01900, 0.00971, 0.00499, 0.00255], abs=1e-4)  # regression guard
+    assert np.all(np.abs(_local_rates(errors) - 1.0) < 0.1)
 
 
 @pytest.mark.slow
 def test_plate_tension_lps_converges_to_fem():
-    errors, rate = _plate_errors("lps", 0.3, [1 / 25, 1 / 50])
-    assert errors[0] > errors[1]
-    assert errors[1] < 0.031  # measured 2.95 %
-    assert 0.5 < rate < 0.9  # measured 0.72
+    """LPS, nu = 0.3: 4.866 / 2.947 / 1.661 / 0.891 % at dx = 1/25 ... 1/200 (no stencil floor: E_eff = E,
+    nu_eff = nu). Theory-checked: below the issue's 1.5 % at 1/200 and the local rate rises towards 1
+    (measured 0.72, 0.83, 0.90); about 4 minutes, most of it the LPS solve at 1/200."""
+    errors, _ = _plate_errors("lps", 0.3, SPACINGS)
+    rates = _local_rates(errors)
+    assert errors[-1] < 0.015
+    assert errors == pytest.approx([0.04866, 0.02947, 0.01661, 0.00891], abs=2e-4)  # regression guard
+    assert rates[0] < rates[1] < rates[2] and 0.8 < rates[2] < 1.1
+
+
+@pytest.mark.slow
+def test_plate_tension_lps_row_load():
+    """LPS with the load on one row: 4.092 / 2.167 / 1.135 % at dx = 1/25 ... 1/100 (regression guard; the
+    study adds 1/200); rates 0.92, 0.93 (theory: towards 1)."""
+    errors, _ = _plate_errors("lps", 0.3, SPACINGS[:3], load_layer="row")
+    assert errors == pytest.approx([0.04092, 0.02167, 0.01135], abs=2e-4)
+    assert np.all(_local_rates(errors) > 0.85)
+
+
+def _end_displacement_check(model: str, nu: float, h: float, **opts) -> tuple[float, float, float]:
+    """(relative error of the end_displacement quantity, relative u_x error of the particle nearest
+    (L, W/2), the same fit applied to the particles' nodal errors e = u - u_exact)."""
+    from scipy.spatial import cKDTree
+
+    from meshverify.solution import ParticleSolution
+
+    x, u, prob, _ = _plate_solution(model, nu, h, **opts)
+    q = next(q for q in prob.quantities() if q.name == "end_displacement")
+    sol = ParticleSolution("pd", x, u)
+    measured = q.measure(sol)
+    point = np.array([[prob.L, 0.5 * prob.W]])
+    k = int(cKDTree(x).query(point)[1][0])
+    ex = prob.exact_u(x)
+    nearest = (u[k, 0] - ex[k, 0]) / ex[k, 0]
+    fit_of_errors = ParticleSolution("pd", x, u - ex).evaluate(point)[0, 0] / q.reference
+    return (measured["value"] - q.reference) / q.reference, nearest, fit_of_errors
+
+
+@pytest.mark.parametrize("opts", [{}, {"stencil_correction": "isotropic"}])
+def test_end_displacement_is_the_nodal_error_at_the_end(opts):
+    """Issue 11, item 4: u_x at (L, W/2) is evaluated off the particle hull by the linear fit of the 9 nearest
+    particles; its relative error equals the nearest particle's own nodal error within 0.2 percentage
+    points (regression guard: measured 0.18 pp at dx = 1/25, both variants) and equals the same fit of the
+    particles' nodal errors to round-off (theory: the fit is exact for the linear exact field). The nearest
+    particle's value itself would be off by dx / (2 L) = 2 percentage points here."""
+    q_err, nearest, fitted = _end_displacement_check("bond", NU_BOND, 1 / 25, **opts)
+    assert abs(q_err - nearest) < 0.002
+    assert q_err == pytest.approx(fitted, abs=1e-12)
+
+
+def test_row_load_layer_concentrates_the_error_at_the_loaded_edge():
+    """With ``load_layer = "row"`` the nodal error halves (1.900 against 3.020 % at dx = 1/25) but the particles
+    next to the loaded edge carry a steep local error: the end displacement is -3.59 % against the nearest
+    particle's -2.69 % (regression guard), so the 0.2-point claim above holds for the delta-thick load layer,
+    not for this one (0.28 pp at 1/50)."""
+    q_err, nearest, fitted = _end_displacement_check("bond", NU_BOND, 1 / 25, stencil_correction="isotropic",
+                                                     load_layer="row")
+    assert q_err == pytest.approx(-0.03591, abs=5e-5) and nearest == pytest.approx(-0.02687, abs=5e-5)
+    assert q_err == pytest.approx(fitted, abs=1e-12)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("model,nu", [("bond", NU_BOND), ("lps", 0.3)])
+def test_end_displacement_is_the_nodal_error_at_the_end_finer(model, nu):
+    """The same at dx = 1/50 and 1/100 (about 15 s of it scipy's LinearNDInterpolator on the regular
+    lattice before the point falls outside the hull). Theory: the difference is the change of the nodal
+    error over the last dx/2, so it shrinks with dx (measured bond 0.05 pp, LPS 0.08 pp at 1/50)."""
+    diffs = []
+    for h in (1 / 50, 1 / 100):
+        q_err, nearest, fitted = _end_displacement_check(model, nu, h)
+        assert q_err == pytest.approx(fitted, abs=1e-12)
+        diffs.append(abs(q_err - nearest))
+    assert diffs[0] < 0.002 and diffs[1] < diffs[0]
 
 
 def test_lps_gives_dilatation_and_bond_based_does_not():

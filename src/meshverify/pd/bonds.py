@@ -24,7 +24,9 @@ g_i^k = W^k / W_i^k and the bond factor interpolates the mean of its two ends on
 G_ij = ((n_x / gbar_x)^2 + (n_y / gbar_y)^2 [+ (n_z / gbar_z)^2])^(-1/2), gbar_k = (g_i^k + g_j^k) / 2
 (the ellipsoid in 3D).
 Referencing the continuum (not the interior PD energy) also removes the error of the discrete
-interior stencil at fixed m (E_eff = 1.030 E at m = 3 with exact partial volumes).
+interior stencil at fixed m (E_eff = 1.030 E at m = 3 with exact partial volumes) in C_1111; it leaves the
+stencil's C_1122 / C_1111 = 0.3228 (bond-based, not 1/3), which the bond-based option
+``stencil_correction = "isotropic"`` removes (``meshverify.pd.pmb``).
 """
 
 from __future__ import annotations

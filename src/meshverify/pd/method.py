@@ -61,6 +61,12 @@ OPTIONS = {
                                 choices=("exact", "linear", "none")),
     "surface_correction": Option("str", "energy", "bond-based surface correction (energy method, continuum "
                                  "reference) or none", choices=("energy", "none")),
+    "stencil_correction": Option("str", "none", "bond-based, 2D: none, or isotropic (a bond factor h = a + b 4 n_x^2 "
+                                 "n_y^2 so that the interior lattice stencil has the continuum C_1111 and C_1122: "
+                                 "nu_eff = 1/3 and E_eff = E instead of 0.3228 and 1.0078 E at m = 3)",
+                                 choices=("none", "isotropic")),
+    "load_layer": Option("str", "horizon", "thickness of the load layer outside a loaded part: horizon (delta) or "
+                         "row (one particle row, dx)", choices=("horizon", "row")),
     "max_breaks": Option("int", 4000, "break events of a static fracture run", low=0),
     "solver": Option("str", "direct", "static solver: direct (linearised stiffness, sparse LU) or adr (adaptive "
                      "dynamic relaxation with the nonlinear forces, Kilic & Madenci 2010)", choices=("direct", "adr")),
@@ -77,8 +83,14 @@ def options() -> dict[str, Option]:
 
 def check(problem, options: dict, effects: dict) -> None:
     """At load: the chosen model represents the problem's material in the problem's dimension
-    (``PDModel.check``: bond-based fixes nu at 1/3 or 1/4, LPS has no 1D form), else SceneError."""
+    (``PDModel.check``: bond-based fixes nu at 1/3 or 1/4, LPS has no 1D form) and the stencil correction
+    applies (2D bond-based only), else SceneError."""
     get_model(options["model"]).check(PDMaterial.of(problem.dimension, 1.0, problem.material))
+    if options.get("stencil_correction", "none") != "none" and (options["model"] != "bond" or problem.dimension != 2):
+        raise SceneError("method.stencil_correction", options["stencil_correction"],
+                         '"none" (the isotropic stencil correction is for the 2D bond-based model; the LPS stencil '
+                         "already has the continuum constants along the lattice axes)",
+                         f"does not apply to method.model = {options['model']!r} in {problem.dimension}D")
 
 
 def _body_solution(ctx: RunContext, system: PDSystem, u: np.ndarray, extra: dict[str, np.ndarray],

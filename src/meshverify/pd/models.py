@@ -376,7 +376,8 @@ def stiffness_matrix(x: np.ndarray, bonds: BondFamily, params: dict, volume: np.
 def interior_stencil(dx: float, delta: float, volume_correction: str = "exact", dim: int = 2) -> dict[str, float]:
     """Moments of the family of a particle with a full horizon on the lattice (unit cell volume
     dx^dim, dim 2 or 3): m = sum |xi|^2 w, the bond-based uniaxial moment sum n_x^4 |xi| w, the
-    isotropic moment sum |xi| w (3D: the PMB energy of eps = e I is c e^2 / 4 sum |xi| w) and the
+    cross moment sum n_x^2 n_y^2 |xi| w (the bond-based C_1122 / C_1111 of the stencil is cross / uniaxial, its
+    Poisson's ratio), the isotropic moment sum |xi| w (3D: the PMB energy of eps = e I is c e^2 / 4 sum |xi| w) and the
     deviatoric moments sum |xi|^2 (n.A n)^2 w of A = diag(1, -1) and A = [[0, 1], [1, 0]] (in the
     x-y plane)."""
     k = int(math.ceil(delta / dx)) + 1
@@ -390,7 +391,7 @@ def interior_stencil(dx: float, delta: float, volume_correction: str = "exact", 
     r, w = bonds.length[sl], bonds.volume[sl]
     nx, ny = xi[:, 0] / r, xi[:, 1] / r
     return {"m": float(np.sum(r * r * w)), "uniaxial": float(np.sum(nx**4 * r * w)),
-            "isotropic": float(np.sum(r * w)),
+            "cross": float(np.sum(nx * nx * ny * ny * r * w)), "isotropic": float(np.sum(r * w)),
             "dev_a": float(np.sum(r * r * (nx * nx - ny * ny) ** 2 * w)),
             "dev_b": float(np.sum(r * r * (2 * nx * ny) ** 2 * w))}
 

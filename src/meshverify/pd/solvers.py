@@ -10,7 +10,13 @@ Boundary conditions (Madenci & Oterkus 2014, 4.4; Peridigm's fictitious layers):
 - a Neumann part with a non-zero traction t gets a load layer [L, L + delta] outside the body that
   carries the body force b = t / d (d = layer volume per unit length of the part), so the body
   itself keeps its size and the whole load passes its boundary (spreading it over the last delta
-  inside the body would cost -delta / (2L) against F L / (E A));
+  inside the body would cost -delta / (2L) against F L / (E A)); ``method.load_layer = "row"`` makes
+  that layer one particle row (thickness dx) instead: the layer is fictitious material whose stress
+  falls from t to 0 across it, and its disturbance of the body near the loaded edge is most of the
+  plate-in-tension error (with the exact displacement held there instead it is a twentieth or less);
+  one row halves the nodal error at every spacing but concentrates the disturbance on the particles
+  next to the loaded edge, whose own error (and so a quantity measured there) grows
+  (tests/test_pd.py, studies/pd_plate_floor.py);
 - a traction-free part has no layer (the surface correction handles it).
 
 The material model (``system.model``, a ``models.PDModel``: bond-based PMB or LPS, any dimension)
@@ -135,7 +141,8 @@ def build_system(problem, spacing: float, opts: dict, dynamic: bool = False, pha
     loaded = [bc for bc in conditions if bc.kind == "neumann" and not _traction_is_zero(bc, domain)]
     held = [bc for bc in conditions if bc.kind in ("dirichlet", "velocity")]
     layers = {bc.part: delta for bc in held}
-    layers.update({bc.part: delta for bc in loaded if bc.part not in layers})
+    load_depth = dx if opts.get("load_layer", "horizon") == "row" else delta
+    layers.update({bc.part: load_depth for bc in loaded if bc.part not in layers})
     with phase("nodes"):
         particles = make_particles(problem, dx, layers)
     notes: list[str] = []

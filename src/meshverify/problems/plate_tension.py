@@ -11,6 +11,14 @@ with E' = E, nu' = nu in plane stress and E' = E / (1 - nu^2), nu' = nu / (1 - n
 reaches it only as delta -> 0, through its surface effects (Madenci & Oterkus 2014, 4.3): the
 free top edge and the loaded edge. The rollers are given by the exact field, so a method that
 carries them on a layer outside the body (peridynamic image ghosts) sees its exact continuation.
+
+Quantities are evaluated on the material boundary, x = L and y = W, by ``Solution.evaluate``: FEM and
+RKPM interpolate there; particle methods, whose outer particles sit dx/2 inside the surface, take the
+constant term of a local linear least-squares fit over the 9 nearest particles
+(``ParticleSolution._extrapolate``), which is exact for a linear field, so the quantity's error is
+that fit of the particles' own nodal errors (tests/test_pd.py checks it against the nearest
+particle's error within 0.2 percentage points; the nearest particle's value itself would add the
+offset dx / (2 L) to the relative error).
 """
 
 from __future__ import annotations
@@ -94,6 +102,10 @@ class PlateTension(Problem):
             return float(sol.evaluate(np.array([[0.5 * L, W]]))[0, 1])
 
         return [
-            Quantity("end_displacement", s * L / E, end_displacement, "u_x at (L, W/2)", "sigma L / E'"),
-            Quantity("lateral_contraction", -nu * s * W / E, contraction, "u_y at (L/2, W)", "-nu' sigma W / E'"),
+            Quantity("end_displacement", s * L / E, end_displacement,
+                     "u_x at (L, W/2); particle methods: the value at that point of a linear least-squares fit "
+                     "over the 9 nearest particles (exact for a linear field)", "sigma L / E'"),
+            Quantity("lateral_contraction", -nu * s * W / E, contraction,
+                     "u_y at (L/2, W); particle methods: the value at that point of a linear least-squares fit "
+                     "over the 9 nearest particles (exact for a linear field)", "-nu' sigma W / E'"),
         ]
