@@ -180,20 +180,16 @@ def _stencil_floor(prob, x: np.ndarray, E_eff: float, nu_eff: float) -> float:
 
 def _interior_constants(system) -> tuple[float, float, float]:
     """E_eff / E, nu_eff and C_1212 / mu of the particle nearest the plate centre, from its PD energy density
-    under the uniform strains eps_xx, eps_yy, both, and a shear (u = eps x on every particle)."""
-    x = np.ascontiguousarray(system.x)
-    k = int(np.argmin(np.linalg.norm(x - [0.5, 0.5], axis=1)))
-    pd = ExplicitPD(system)
-    e = 1e-6
+    under the uniform strains eps_xx, eps_yy, both, and a shear (u = eps x on every particle): the
+    measurement of ``studies/pd_plate_floor.py`` (one copy, loaded from there)."""
+    import importlib.util
+    from pathlib import Path
 
-    def W(exx, eyy, exy=0.0):
-        u = np.ascontiguousarray(x @ (e * np.array([[exx, exy], [exy, eyy]])).T)
-        return pd.model.forces(x, u, pd.state)[1][k] / e**2
-
-    C11, C22 = 2 * W(1, 0), 2 * W(0, 1)
-    C12 = W(1, 1) - 0.5 * (C11 + C22)
-    mat = system.material
-    return (C11 - C12**2 / C22) / mat.E, C12 / C22, 0.5 * W(0, 0, 1) / mat.mu
+    path = Path(__file__).parent.parent / "studies" / "pd_plate_floor.py"
+    spec = importlib.util.spec_from_file_location("pd_plate_floor", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.interior_constants(system)
 
 
 @pytest.mark.parametrize("model,nu,opts,E_eff,nu_eff", [
