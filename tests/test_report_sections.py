@@ -131,19 +131,25 @@ def test_taylor_report_tabulates_time_memory_and_the_spurious_mode_indicator(ren
 
 @pytest.mark.slow
 def test_cost_report_opens_with_time_and_memory_to_each_accuracy(rendered: dict):
-    """The headline (issue 12, item 6): per label the t_solution and the memory to 1e-2, 1e-3 and
-    1e-4 energy error, the ratio to the fastest (1.00 for exactly one label at each reached level),
-    and error against memory beside error against time."""
+    """The headline (issue 12, item 6): one per setting (the beam on grid and on perturbed nodes,
+    Poisson), per label the t_solution and the memory to 1e-2, 1e-3 and 1e-4 energy error, the ratio
+    to the fastest of that setting (1.00 for exactly one label at each reached level), and error
+    against memory beside error against time for each setting."""
     res = _get(rendered, "cost_of_accuracy")
     md = res["md"]
-    head = md.split("### Headline: what each accuracy costs")[1].split("\n\n![")[0]
-    assert "| t_solution to 1.00e-04 [s] | x fastest | memory to 1.00e-04 [MB] |" in head
-    rows = [line.split(" | ") for line in head.splitlines() if line.startswith("| fem-") or line.startswith("| rkpm-")]
-    assert len(rows) == 7
-    for k in range(3):  # each level: the fastest label that reaches it has ratio 1.00
-        ratios = [r[2 + 3 * k] for r in rows if r[2 + 3 * k] != "-"]
-        assert ratios.count("1.00") == 1 and all(float(x) >= 1.0 for x in ratios)
-    assert {"memory_energy.png", "cost_energy.png"} <= {p.name for p in res["figures"]}
+    settings = ["poisson_sine, nodes.jitter=0.0", "timoshenko_beam, nodes.jitter=0.0",
+                "timoshenko_beam, nodes.jitter=0.2"]
+    figures = {p.name for p in res["figures"]}
+    for setting in settings:
+        head = md.split(f"### Headline: what each accuracy costs ({setting})")[1].split("\n\n![")[0]
+        assert "| t_solution to 1.00e-04 [s] | x fastest | memory to 1.00e-04 [MB] |" in head
+        rows = [line.split(" | ") for line in head.splitlines() if line.startswith("| fem-") or line.startswith("| rkpm-")]
+        assert len(rows) == 7 and all(setting.split(",")[0] in r[0] for r in rows)
+        for k in range(3):  # each level: the fastest label of this setting that reaches it has ratio 1.00
+            ratios = [r[2 + 3 * k] for r in rows if r[2 + 3 * k] != "-"]
+            assert not ratios or (ratios.count("1.00") == 1 and all(float(x) >= 1.0 for x in ratios))
+        slug = setting.replace(", ", "_").replace(".", "_").replace("=", "_")
+        assert {f"memory_energy_{slug}.png", f"cost_energy_{slug}.png"} <= figures, slug
 
 
 def test_a_fracture_study_shows_its_damage_maps(tmp_path):

@@ -41,7 +41,8 @@ _PAGE_NOTES = {
              "two clocks (solution; verification: the energy norm on the shared 8 x 9 rule); MB: the process's "
              "peak resident memory; energy err against the exact solution.",
     "bench_sph": "Oscillating plate: particle-steps per second of the time loop; x PySPH: meshverify over PySPH "
-                 "at the same count and steps (PySPH runs only with --pysph).",
+                 "at the nearest particle count (the clamps differ: our 3 layers, PySPH's wall) and the same "
+                 "steps, per step and per force evaluation (PySPH runs only with --pysph).",
     "bench_pd": "Bond force updates per second: the compiled (numba) bond loop against numpy versions of the "
                 "same formula (best of 5 after a warm-up).",
     "bench_explicit": "Taylor bar: node-steps per second of the explicit loop per method.",
