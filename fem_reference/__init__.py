@@ -87,7 +87,8 @@ def _solve_dynamics(ctx: RunContext):
     dyn = ctx.scene.effects["dynamics"]
     t_end = dyn.get("t_end") or problem.t_end()
     with ctx.phase("solve"), ctx.effect("dynamics"):
-        res = cantilever_transient(lambda x: problem.initial_velocity(x)[:, 1], t_end, dyn.get("dt"), **geo)
+        res = cantilever_transient(lambda x: problem.initial_velocity(x)[:, 1], t_end, dyn.get("dt"), **geo,
+                                   body_force=ctx.body_force if ctx.scene.effects else None)
     with ctx.phase("post"):
         modes = cantilever_modes(n_modes=1, **geo)
         ctx.notes.append(f"fem dynamics: {element}, {res['n_dof']} free dofs, {res['n_steps']} Newmark steps of "
@@ -130,7 +131,7 @@ def _solve_impact(ctx: RunContext):
         res = bar_impact(R0=R0, L0=L0, v0=float(p["v0"]), n_r=n_r, E=m.E, nu=m.nu, rho=m.rho,
                          plasticity=effects.get("plasticity"), contact=effects.get("contact"), t_end=t_end,
                          cfl=float(dyn.get("cfl", 0.5)), dt=dyn.get("dt"), axisymmetric=bool(p["axisymmetric"]),
-                         frames=ctx.scene.outputs.frames)
+                         frames=ctx.scene.outputs.frames, load=ctx.explicit_load)
     spent = 0.0
     for name in ("plasticity", "contact"):  # each declared effect's own seconds, out of the dynamics
         if name in effects:
@@ -181,7 +182,11 @@ FEM_METHOD = Method(
     name="fem",
     solve=solve,
     options=OPTIONS,
-    effects=frozenset({"gravity", "dynamics", "plasticity", "contact"}),
+    effects={"static": frozenset(), "explicit": frozenset({"dynamics", "plasticity", "contact"})},
+    # explicit: the Verlet engine of the Taylor bar would take nodal forces too; the Newmark
+    # transient of the plate takes body forces only, so the method offers what both apply
+    terms={"static": frozenset({"body_force"}), "explicit": frozenset({"body_force"})},
+    reference=True,
     order=_order,
     label=lambda o: f"fem-{o.get('element', 'P1')}",
     analyses=frozenset({"static", "explicit"}),

@@ -44,7 +44,7 @@ from skfem import Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector
 from meshverify.errors import SceneError, SolveError
 from meshverify.material import Material
 
-from .solver import _elasticity_form
+from .solver import _elasticity_form, _load
 
 __all__ = [
     "EB_K1L",
@@ -247,8 +247,14 @@ def cantilever_modes(L: float = 0.2, H: float = 0.02, E: float = 2e6, nu: float 
 def cantilever_transient(vy0: Callable[[np.ndarray], np.ndarray], t_end: float, dt: float | None = None,
                          L: float = 0.2, H: float = 0.02, E: float = 2e6, nu: float = 0.3975, rho: float = 1000.0,
                          plane: str = "strain", n_thick: int = 8, element: str = "P2",
-                         n_samples: int = 400) -> dict[str, Any]:
-    """Free vibration of the clamped plate from u = 0, v = (0, vy0(x)), average-acceleration Newmark.
+                         n_samples: int = 400,
+                         body_force: Callable[[np.ndarray], np.ndarray | None] | None = None) -> dict[str, Any]:
+    """Vibration of the clamped plate from u = 0, v = (0, vy0(x)), average-acceleration Newmark.
+
+    ``body_force(x (m, 2)) -> (m, 2) | None``: a load per unit volume (the run context's sum of the
+    declared effects' body forces, gravity), integrated as F = int b . v at the cell quadrature
+    points; M a + K u = F, so a_0 = M^-1 F, every step's right-hand side gains F, and ``energy`` is
+    the balance 1/2 v^T M v + 1/2 u^T K u - F . u (the same as before without a load).
 
     ``vy0`` maps points (n, 2) to y-velocities (n,); it is interpolated at the u_y dofs (zero on
     the clamped edge). Time step: dt defaults to T_1 / 200 with T_1 the first modal period on the
@@ -295,7 +301,14 @@ def cantilever_transient(vy0: Callable[[np.ndarray], np.ndarray], t_end: float, 
     tip = d["tip"][free]
     u = np.zeros(len(free))
     v = v[free]
-    a = np.zeros(len(free))  # M a_0 = -K u_0 = 0
+    F = np.zeros(len(free))
+    b = None
+    if body_force is not None:
+        xq = np.asarray(basis.global_coordinates())  # (2, nel, nq)
+        b = body_force(xq.reshape(2, -1).T)
+    if b is not None:
+        F = _load(basis, np.asarray(b, float).T.reshape((2, *xq.shape[1:])))[free]
+    a = splu(Mf, permc_spec="MMD_AT_PLUS_A").solve(F) if F.any() else np.zeros(len(free))  # M a_0 = F - K u_0
     c0 = 1.0 / (NEWMARK_BETA * dt**2)
     c1 = 1.0 / (NEWMARK_BETA * dt)
     c2 = 1.0 / (2.0 * NEWMARK_BETA) - 1.0
@@ -308,11 +321,13 @@ def cantilever_transient(vy0: Callable[[np.ndarray], np.ndarray], t_end: float, 
     energy = []
 
     def total_energy(u: np.ndarray, v: np.ndarray) -> float:
-        return float(0.5 * v @ (Mf @ v) + 0.5 * u @ (Kf @ u))
+        e = float(0.5 * v @ (Mf @ v) + 0.5 * u @ (Kf @ u))
+        return e - float(F @ u) if b is not None else e
 
     energy.append(total_energy(u, v))
     for n in range(1, n_steps + 1):
-        u_new = lu.solve(Mf @ (c0 * u + c1 * v + c2 * a))
+        u_new = lu.solve(Mf @ (c0 * u + c1 * v + c2 * a) + F) if b is not None else \
+            lu.solve(Mf @ (c0 * u + c1 * v + c2 * a))
         a_new = c0 * (u_new - u) - c1 * v - c2 * a
         v = v + dt * ((1.0 - NEWMARK_GAMMA) * a + NEWMARK_GAMMA * a_new)
         u, a = u_new, a_new

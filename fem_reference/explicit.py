@@ -93,12 +93,14 @@ def bar_impact(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_r: 
                E: float = 117e9, nu: float = 0.35, rho: float = 8930.0, plasticity: dict | None = None,
                contact: dict | None = None, t_end: float = 80e-6, cfl: float = 0.9, dt: float | None = None,
                axisymmetric: bool = True, confined: bool = False, n_samples: int = 400,
-               frames: int = 0) -> dict[str, Any]:
+               frames: int = 0, load=None) -> dict[str, Any]:
     """Explicit Q4 run of a bar (R, Z) in [0, R0] x [0, L0] moving at -v0 e_z onto the wall of
     ``contact`` (a validated effects.contact table; None: no wall, the bar flies on).
 
     n_z defaults to n_r round(L0 / R0) (5 x 50, 10 x 100, 20 x 200 for the Taylor bar).
     dt None: variable step cfl * critical_dt(); a number: that fixed step (the monitor checks it).
+    load: None, or ``load(X, mass) -> f(u, v, t)`` the generic loads of the declared effects
+    (``RunContext.explicit_load``) on the mesh nodes X (n, 2) with the lumped masses (n,).
     Returns: mesh nodes X (n, 2), u, v (n, 2), eps_p (q,) and nodal (n,), sigma (q, 3, 3), points,
     weights, trajectory (``meshverify.dynamics.Trajectory``), the model, timings (seconds for
     "plasticity", "contact", "integrate", "setup"), the wall (or None) and energies at t_end.
@@ -130,14 +132,15 @@ def bar_impact(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_r: 
         "face_gap": lambda u, v, t: float(X[centre, 1] + u[centre, 1] - (wall.point[1] if wall else 0.0)),
         "impulse": lambda u, v, t: wall.impulse if wall is not None else 0.0,
     }
+    external = load(X, model.mass) if load is not None else None
     setup = time.perf_counter() - t0
     t1 = time.perf_counter()
     if dt is None:
         traj = integrate(model, u0, v0_arr, math.inf, t_end, constraints=constraints, probes=probes,
-                         n_samples=n_samples, frames=frames, adapt=cfl)
+                         n_samples=n_samples, frames=frames, adapt=cfl, external=external)
     else:
         traj = integrate(model, u0, v0_arr, float(dt), t_end, constraints=constraints, probes=probes,
-                         n_samples=n_samples, frames=frames)
+                         n_samples=n_samples, frames=frames, external=external)
     t_int = time.perf_counter() - t1
     h = traj.history
     energy0 = float(0.5 * np.sum(model.mass) * v0 * v0)

@@ -4,7 +4,6 @@ line, and then appears everywhere without other edits (issue 10, "What must hold
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -13,7 +12,6 @@ from meshverify.effects import EFFECTS, Effect, register_effect
 from meshverify.integration import SCHEMES, Scheme, register_scheme
 from meshverify.integration.dni import dni_rule
 from meshverify.loader import scene_from_dict
-from meshverify.methods import _METHODS, get_method, register_method
 from meshverify.problems.base import REGISTRY
 from meshverify.run import run_scene
 
@@ -84,7 +82,7 @@ def test_a_new_problem_is_one_class_and_a_decorator(tmp_path):
         del REGISTRY.problems["test_linear_field"]
 
 
-def test_a_new_effect_term_is_one_class_and_one_line_in_a_method(tmp_path):
+def test_a_new_body_force_effect_is_one_class_and_runs_in_a_static_method(tmp_path):
     import meshio
 
     @register_effect
@@ -95,8 +93,7 @@ def test_a_new_effect_term_is_one_class_and_one_line_in_a_method(tmp_path):
         params = {}
         body_force = staticmethod(lambda params, material, x: np.tile([0.0, -1.0e4], (len(x), 1)))
 
-    rkpm = get_method("rkpm")
-    register_method(replace(rkpm, effects=rkpm.effects | {"test_uniform_load"}))  # the one line
+    # no method line: a body force is a generic term, which rkpm's static engine applies (Method.terms)
     try:
         base = {"problem": {"name": "timoshenko_beam"}, "method": {"name": "rkpm"}, "nodes": {"spacing": 3.0},
                 "material": {"rho": 1.0e4 / 9.81}, "outputs": {"norms": []}}
@@ -109,5 +106,4 @@ def test_a_new_effect_term_is_one_class_and_one_line_in_a_method(tmp_path):
         assert np.abs(u["load"] - u["gravity"]).max() < 1e-12 * np.abs(u["gravity"]).max()
         assert np.abs(u["load"] - u["plain"]).max() > 1e-3 * np.abs(u["plain"]).max()
     finally:
-        _METHODS["rkpm"] = rkpm
         del EFFECTS["test_uniform_load"]

@@ -273,7 +273,8 @@ def test_registered_method_schema_and_order():
 
     m = available_methods()["fem"]
     # dynamics: the oscillating plate's Newmark run and the explicit Taylor bar (with plasticity and the wall)
-    assert m.effects == frozenset({"gravity", "dynamics", "plasticity", "contact"})
+    assert m.effects == {"static": frozenset(), "explicit": frozenset({"dynamics", "plasticity", "contact"})}
+    assert m.terms == {"static": frozenset({"body_force"}), "explicit": frozenset({"body_force"})}  # gravity both
     assert m.explicit_problems == frozenset({"oscillating_plate", "taylor_bar"}) and m.dimensions == frozenset({2})
     assert set(m.options) == {"element", "solver", "intorder"}
     assert m.options["element"].choices == ("P1", "P2", "Q1", "Q2")

@@ -54,7 +54,8 @@ BAD_INPUTS = [
     ("method.element", "P3", "method.element = 'P3' is not allowed; allowed: 'P1', 'P2', 'Q1', 'Q2'"),
     ("effects.magnetism", {"B": 1.0}, "effects.magnetism = {'B': 1.0} is an unknown effect; allowed: "),
     ("effects.fracture", {"G0": 100.0},
-     "effects.fracture = {'G0': 100.0} is not supported by method 'fem'; allowed: "),
+     "effects.fracture = {'G0': 100.0} is not supported by method 'fem' in a static run; allowed: "
+     "methods that support it in static runs: pd"),
     ("effects.gravity", {"g": [0.0, -9.81, 0.0]},
      "effects.gravity.g = [0.0, -9.81, 0.0] is not allowed; allowed: a list of two numbers [gx, gy]"),
     ("nodes.kind", "hexagonal",
@@ -79,7 +80,16 @@ def test_unsupported_effect_lists_the_methods_that_support_it(base_scene):
     base_scene["effects"] = {"artificial_stress": {}}
     with pytest.raises(SceneError) as info:
         scene_from_dict(base_scene)
-    assert str(info.value).endswith("is not supported by method 'fem'; allowed: methods that support it: sph")
+    assert str(info.value).endswith("effects.artificial_stress = {} does not act in a static run (declare "
+                                    "effects.dynamics for an explicit run); allowed: explicit runs")
+    explicit = {"problem": {"name": "oscillating_plate"}, "method": {"name": "fem", "element": "P1"},
+                "nodes": {"spacing": 0.01}}
+    for name, others in (("artificial_stress", "sph"), ("damping", "pd, rkpm, sph")):
+        with pytest.raises(SceneError) as info:
+            scene_from_dict({**explicit, "effects": {"dynamics": {}, name: {"coefficient": 1.0} if name == "damping"
+                                                     else {}}})
+        assert str(info.value).endswith(f"is not supported by method 'fem' in an explicit run; allowed: methods "
+                                        f"that support it in explicit runs: {others}")
     from meshverify.effects import EFFECTS, Effect, register_effect
 
     @register_effect
@@ -94,7 +104,7 @@ def test_unsupported_effect_lists_the_methods_that_support_it(base_scene):
     finally:
         del EFFECTS["test_unsupported"]
     # the message says so instead of listing nothing
-    assert str(info.value).endswith("allowed: no installed method supports it yet")
+    assert str(info.value).endswith("allowed: no installed method supports it in static runs yet")
 
 
 def test_missing_node_file(base_scene, write_scene, cli, tmp_path):

@@ -495,19 +495,32 @@ def _render(out: str) -> int:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     folder = Path(args.dir)
-    if not (folder / "results.parquet").is_file() or not (folder / "study.json").is_file():
-        raise MeshverifyError(f"{str(folder)!r} holds no study results (results.parquet and study.json); "
-                              "run `meshverify study STUDY.toml --out DIR` first")
+    suite = (folder / "stability.json").is_file()  # a hard-case suite's folder (meshverify stability)
+    if not (folder / "results.parquet").is_file() or not (suite or (folder / "study.json").is_file()):
+        raise MeshverifyError(f"{str(folder)!r} holds no study results (results.parquet and study.json, or "
+                              "stability.json of the hard-case suite); run `meshverify study STUDY.toml --out DIR` "
+                              "or `meshverify stability --out DIR` first")
     if args.check:
-        from .studies import stale_runs
+        if suite:
+            from .stability.suite import stale_verdicts
 
-        res = stale_runs(folder)
-        code = res["code"]
-        print(f"installed code {code['code']} (key {code['key']}): {len(res['current'])} runs current, "
-              f"{len(res['stale'])} stale")
-        for run_id, why in res["stale"]:
-            print(f"stale    {run_id}: {why}")
+            res, what = stale_verdicts(folder), "verdicts"
+        else:
+            from .studies import stale_runs
+
+            res, what = stale_runs(folder), "runs"
+        libs = ", ".join(f"{k} {v}" for k, v in res["dependencies"].items())
+        print(f"installed code (per {what[:-1]}: the modules that compute it) with {libs}: "
+              f"{len(res['current'])} {what} current, {len(res['stale'])} stale")
+        for ident, why in res["stale"]:
+            print(f"stale    {ident}: {why}")
         return 1 if res["stale"] else 0
+    if suite:
+        from .stability.report import render_stability
+
+        paths = render_stability(folder)
+        print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
+        return 0
     return _render(args.dir)
 
 
@@ -531,7 +544,11 @@ def _cmd_methods(args: argparse.Namespace) -> int:
         print(f"{name:8s} {m.description}")
         for key, opt in m.schema().items():
             print(f"{'':8s}   {key} = {opt.default!r}   {opt.describe()}   {opt.doc}")
-        print(f"{'':8s}   effects: {', '.join(sorted(m.effects)) or '(none)'}")
+        from .effects import EFFECTS, supports
+
+        for analysis in sorted(m.analyses):
+            names = [e for e in EFFECTS if supports(m, e, analysis)]
+            print(f"{'':8s}   effects ({analysis}): {', '.join(names) or '(none)'}")
     return 0
 
 
@@ -539,7 +556,8 @@ def _cmd_effects(args: argparse.Namespace) -> int:
     from .effects import EFFECTS, supporting_methods
 
     for name, e in EFFECTS.items():
-        who = ", ".join(supporting_methods(name)) or "no method yet"
+        who = "; ".join(f"{a}: {', '.join(supporting_methods(name, a)) or 'no method yet'}"
+                        for a in sorted(e.analyses))
         print(f"{name:22s} {e.doc}   [{who}]")
     return 0
 

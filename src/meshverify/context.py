@@ -74,6 +74,39 @@ class RunContext:
             total = b if total is None else total + b
         return total
 
+    def explicit_load(self, reference: np.ndarray, mass: np.ndarray):
+        """The declared effects' generic terms for an explicit engine, as f_ext(u, v, t) -> (n, d)
+        for ``dynamics.integrate(..., external=...)``, or None when no declared effect has one.
+
+        At the nodal points x = X + u (``reference`` X (n, d), u the engine's nodal unknowns):
+        body forces b(x) per unit volume act on the lumped volume m_I / rho (``mass`` m (n,), rho
+        the problem's density), so a body-force-only load b = rho g accelerates every node by g
+        exactly; nodal forces f(x, v, m, t) as they are. Each term is timed under its effect's name.
+        """
+        from .effects import EFFECTS
+
+        names = [n for n in self.scene.effects if EFFECTS[n].body_force is not None or EFFECTS[n].nodal_force is not None]
+        if not names:
+            return None
+        X = np.asarray(reference, float)
+        m = np.asarray(mass, float)
+        rho = float(getattr(self.problem.material, "rho", 1.0) or 1.0)
+        volume = (m / rho)[:, None]
+
+        def load(u: np.ndarray, v: np.ndarray, t: float) -> np.ndarray:
+            x = X + u
+            total = np.zeros_like(u)
+            for name in names:
+                effect = EFFECTS[name]
+                with self.effect(name) as params:
+                    if effect.body_force is not None:
+                        total += volume * effect.body_force(params, self.problem.material, x)
+                    if effect.nodal_force is not None:
+                        total += effect.nodal_force(params, x, v, m, t)
+            return total
+
+        return load
+
     @contextmanager
     def effect(self, name: str) -> Iterator[dict[str, Any]]:
         if name not in self.scene.effects:

@@ -136,6 +136,7 @@ def integrate(
     stop: Callable[[np.ndarray, np.ndarray, float], str | None] | None = None,
     adapt: float | None = None,
     refuse_unstable: bool = True,
+    external: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None,
 ) -> Trajectory:
     """Advance ``model`` from (u, v) at t = 0 to ``t_end`` with step ``dt``.
 
@@ -168,11 +169,15 @@ def integrate(
     change: with U the trapezoidal internal work, this makes H = K + U - W_ext - W_bc - W_c exactly
     as constant as without the constraint (a node resting on the wall under a steady force gives
     W_c = 0; a node stopped from speed v gives -1/2 m v^2).
+
+    external: the declared effects' generic loads f(u, v, t) -> (n, d) (``RunContext.explicit_load``:
+    body forces, damping), added to the model's external force at every evaluation, so their
+    work enters W_ext and the balance; None (no such effect) leaves the step exactly as it was.
     """
     if adapt is not None:
         return _integrate_adaptive(model, u, v, dt, t_end, adapt, constraints=constraints, probes=probes,
                                    n_samples=n_samples, frames=frames, blowup=blowup, growth=growth,
-                                   check_every=check_every, progress=progress, stop=stop)
+                                   check_every=check_every, progress=progress, stop=stop, external=external)
     u = np.array(u, float)
     v = np.array(v, float)
     m = np.asarray(model.mass, float)[:, None]
@@ -196,7 +201,7 @@ def integrate(
     rows: list[list[float]] = []
     kept: list[tuple[float, np.ndarray, np.ndarray]] = []
     constrain(v, 0.0)
-    f = model.forces(u, v, 0.0, dt)
+    f = _forces(model, external, u, v, 0.0, dt)
     w_ext = w_bc = w_c = 0.0
     hook = _post_drift(model)
 
@@ -225,7 +230,7 @@ def integrate(
         # work over the step as 1/2 (f_n + f_n+1) . du, du = dt v_n+1/2 (Belytschko, Liu & Moran 2000,
         # eq. 6.2.14): exact for constant loads and for velocities prescribed piecewise in time
         p_ext, p_bc = _powers(f, v, fixed)  # f_n . v_n+1/2
-        f = model.forces(u, v, t, dt)
+        f = _forces(model, external, u, v, t, dt)
         q_ext, q_bc = _powers(f, v, fixed)  # f_n+1 . v_n+1/2, before the second kick
         w_ext += 0.5 * dt * (p_ext + q_ext)
         w_bc += 0.5 * dt * (p_bc + q_bc)
@@ -255,6 +260,15 @@ def integrate(
                       stopped=stopped)
 
 
+def _forces(model: ExplicitModel, external, u: np.ndarray, v: np.ndarray, t: float, dt: float) -> Forces:
+    """The model's forces of a state, with the declared effects' generic loads added to its external ones."""
+    f = model.forces(u, v, t, dt)
+    if external is None:
+        return f
+    load = external(u, v, t)
+    return Forces(f.internal, load if f.external is None else f.external + load, f.strain_energy)
+
+
 def _post_drift(model) -> Callable[[np.ndarray, np.ndarray, float], object] | None:
     hook = getattr(model, "post_drift", None)
     return hook if callable(hook) else None
@@ -274,7 +288,7 @@ def _constraint_work(mf: np.ndarray, du: np.ndarray, dv: np.ndarray, v_pre: np.n
 def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_max: float, t_end: float,
                         adapt: float, *, constraints: tuple[Constraint, ...], probes, n_samples: int, frames: int,
                         blowup: float, growth: float, check_every: int, progress: bool | None,
-                        stop) -> Trajectory:
+                        stop, external=None) -> Trajectory:
     """``integrate`` with the variable step dt_k = min(adapt * critical_dt(), dt_max, t_end - t)."""
     if not 0.0 < adapt <= 1.0:
         raise SolveError(f"adapt = {adapt!r}: the variable step's safety factor must be in (0, 1]")
@@ -295,7 +309,7 @@ def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_m
     rows: list[list[float]] = []
     kept: list[tuple[float, np.ndarray, np.ndarray]] = []
     constrain(v, 0.0)
-    f = model.forces(u, v, 0.0, float(dt_max) if np.isfinite(dt_max) else 0.0)
+    f = _forces(model, external, u, v, 0.0, float(dt_max) if np.isfinite(dt_max) else 0.0)
     w_ext = w_bc = w_c = 0.0
     dt_crit = float(model.critical_dt())
     dt_min, crit_min = math.inf, dt_crit
@@ -335,7 +349,7 @@ def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_m
             u_pre, v_pre, f_pre = u.copy(), v.copy(), f
             hook(u, v, t)
         p_ext, p_bc = _powers(f, v, fixed)
-        f = model.forces(u, v, t, dt)
+        f = _forces(model, external, u, v, t, dt)
         q_ext, q_bc = _powers(f, v, fixed)
         w_ext += 0.5 * dt * (p_ext + q_ext)
         w_bc += 0.5 * dt * (p_bc + q_bc)

@@ -252,7 +252,8 @@ def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:
     options = validate_table(method_table, method.schema(), "method.")
 
     nodes = _nodes(_table(data, "nodes", True), problem.domain)
-    effects = validate_effects(effects_table, method, problem.kind)
+    effects = validate_effects(effects_table, method, problem.kind,
+                               "explicit" if "dynamics" in effects_table else "static", problem.dimension)
     problem.check_effects(effects)
     if method.check is not None:
         method.check(problem, options, effects)

@@ -10,7 +10,7 @@ calls ``register_method(Method(...))`` from a function named in its package's en
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import import_module
 from importlib.metadata import entry_points
@@ -32,8 +32,17 @@ class Method:
 
     ``options``: schema of the keys of [method] besides ``name`` (a dict, or a function returning
     one when the schema depends on another registry, as RKPM's on the integration schemes);
-    ``effects``: effects it can add to its step; ``order(options)``: the polynomial order that
-    selects the problem's expected rates; ``label(options)``: the short curve label of its runs.
+    ``order(options)``: the polynomial order that selects the problem's expected rates;
+    ``label(options)``: the short curve label of its runs.
+
+    Effects, per analysis ("static", "explicit"): ``effects[analysis]`` names the effects whose
+    terms its engine for that analysis implements itself (the J2 update of ``plasticity``, the wall
+    of ``contact``, bond breaking of ``fracture``, ``dynamics`` itself); ``terms[analysis]`` names
+    the generic terms (``meshverify.effects.GENERIC_TERMS``: ``body_force``, ``nodal_force``) the
+    engine takes from the run context (``RunContext.body_force``, ``RunContext.explicit_load``),
+    so every effect made only of those terms runs there without being named. A plain set for
+    ``effects`` means the same set for each of ``analyses`` (the form of older third-party methods).
+    ``meshverify.effects.supports(method, effect, analysis)`` is the one test of both.
 
     Capabilities, checked by the loader against the problem (``meshverify.loader``):
     ``kinds`` (problem kinds), ``dimensions`` (1, 2, 3), ``analyses`` ("static": a solve without
@@ -47,7 +56,8 @@ class Method:
     name: str
     solve: Callable[[RunContext], Solution]
     options: dict[str, Option] | Callable[[], dict[str, Option]]
-    effects: frozenset[str] = frozenset()
+    effects: Mapping[str, frozenset[str]] | frozenset[str] = field(default_factory=dict)
+    terms: Mapping[str, frozenset[str]] = field(default_factory=dict)
     kinds: frozenset[str] = frozenset({"poisson", "elasticity"})
     description: str = ""
     order: Callable[[dict[str, Any]], int] = field(default=lambda options: 1)
@@ -63,6 +73,20 @@ class Method:
     #: particle methods build their own particles (``meshverify.particles``) instead of the
     #: scene's node set, and return a ``ParticleSolution``
     particles: bool = False
+    #: a reference solution (the FEM reference): reports compare the other methods with it
+    reference: bool = False
+
+    def __post_init__(self) -> None:
+        effects = self.effects
+        if not isinstance(effects, Mapping):  # one set for every analysis of the method
+            effects = {a: frozenset(effects) for a in self.analyses}
+        object.__setattr__(self, "effects", {a: frozenset(effects.get(a, ())) for a in sorted(self.analyses)})
+        object.__setattr__(self, "terms", {a: frozenset(self.terms.get(a, ())) for a in sorted(self.analyses)})
+
+    @property
+    def all_effects(self) -> frozenset[str]:
+        """The effects it implements itself in any analysis (listings; support is ``effects.supports``)."""
+        return frozenset().union(*self.effects.values())
 
     def schema(self) -> dict[str, Option]:
         """The [method] options (read at call time, so registries it depends on are current)."""

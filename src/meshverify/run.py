@@ -344,6 +344,13 @@ def solve(ctx: RunContext, method: Method) -> Solution:
             ctx.nodes = make_nodes(ctx.problem.domain, ns.kind, ns.spacing, ns.jitter, ns.seed, ns.file)
     solution = method.solve(ctx)
     _finite(solution)
+    missing = sorted(set(ctx.scene.effects) - set(ctx.effects_ran))
+    if missing:  # the guard of "a declared effect runs": never ok without it
+        raise SolveError(f"the declared effect{'s' if len(missing) > 1 else ''} {', '.join(missing)} did not run in "
+                         f"method {method.name!r} (its engine for this run never applied "
+                         f"{'them' if len(missing) > 1 else 'it'}): the result would not include "
+                         f"{'them' if len(missing) > 1 else 'it'}, so the run is failed; this is a method defect, "
+                         "not a scene error")
     return solution
 
 

@@ -13,5 +13,7 @@ class ArtificialViscosity(Effect):
     doc = "Monaghan artificial viscosity (SPH)"
     physical = False
     kinds = frozenset({"elasticity"})
+    analyses = frozenset({"explicit"})
+    engine_terms = frozenset({"bond"})
     params = {"alpha": Option("float", 1.0, "linear coefficient", low=0.0, low_inclusive=True),
               "beta": Option("float", 2.0, "quadratic coefficient", low=0.0, low_inclusive=True)}

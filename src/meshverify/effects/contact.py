@@ -13,6 +13,7 @@ class Contact(Effect):
     name = "contact"
     doc = "frictionless (or Coulomb) rigid wall: the plane through `point` with outward `normal`"
     kinds = frozenset({"elasticity"})
+    engine_terms = frozenset({"constraint"})
     params = {
         "point": Option("list[float]", [0.0, 0.0], "a point of the wall plane",
                         check=lambda v: None if len(v) == 2 else "a list of two numbers"),

@@ -12,6 +12,7 @@ class Fracture(Effect):
     name = "fracture"
     doc = "irreversible bond breaking (peridynamics) from a critical energy release rate G0 or stretch s0"
     kinds = frozenset({"elasticity"})
+    engine_terms = frozenset({"bond"})
     params = {"G0": Option("float", None, "critical energy release rate", low=0.0),
               "s0": Option("float", None, "critical stretch", low=0.0)}
     one_of = ("G0", "s0")

@@ -1,4 +1,6 @@
-"""Gravity: the body force b = rho g per unit volume (elasticity)."""
+"""Gravity: the body force b = rho g per unit volume (elasticity, 2D), a generic term: every engine
+that applies body forces runs it (static: integrated with the engine's quadrature; explicit:
+b m_I / rho = m_I g at the nodes, so a free body falls 1/2 g t^2)."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ class Gravity(Effect):
     name = "gravity"
     doc = "body force rho * g"
     kinds = frozenset({"elasticity"})
+    dimensions = frozenset({2})
     params = {"g": Option("list[float]", [0.0, -9.81], "gravitational acceleration (gx, gy)",
                           check=lambda v: None if len(v) == 2 else "a list of two numbers [gx, gy]")}
     body_force = staticmethod(_rho_g)

@@ -12,5 +12,6 @@ class Plasticity(Effect):
     name = "plasticity"
     doc = "J2 plasticity with linear isotropic hardening (hypoelastic, Jaumann rate, radial return)"
     kinds = frozenset({"elasticity"})
+    engine_terms = frozenset({"material"})
     params = {"yield_stress": Option("float", doc="initial yield stress", low=0.0),
               "hardening": Option("float", 0.0, "linear isotropic hardening modulus", low=0.0, low_inclusive=True)}

@@ -25,6 +25,7 @@ import numpy as np
 
 from ..context import RunContext
 from ..dynamics import integrate, time_step
+from ..effects import EFFECTS
 from ..errors import SceneError, SolveError
 from ..material import von_mises
 from ..methods import Method, register_method
@@ -118,11 +119,16 @@ def run_system(ctx: RunContext, system: PDSystem) -> ParticleSolution:
     if "dynamics" not in declared and ctx.problem.dynamic_only:
         raise SceneError("effects.dynamics", None, "a [effects.dynamics] table (e.g. dynamics = { cfl = 0.8 })",
                          f"is required: problem {ctx.problem.name!r} is an impact problem with no static solve")
-    if ctx.options["solver"] == "adr" and declared:
+    engine = sorted(k for k in declared if EFFECTS[k].engine_terms)  # generic terms (gravity) need no engine
+    if ctx.options["solver"] == "adr" and engine:
         raise SceneError("method.solver", "adr", "\"direct\" (the solver of static scenes; explicit runs use "
-                         "effects.dynamics)", f"cannot be combined with the effects {sorted(declared)}")
+                         "effects.dynamics)", f"cannot be combined with the effects {engine}")
     if "dynamics" in declared:
         return _explicit(ctx, system)
+    body = system.particles.body
+    b = ctx.body_force(system.x[body])  # the declared body forces (gravity), per unit volume
+    if b is not None:
+        system.body_force[body] += b
     if "fracture" in declared:
         with ctx.effect("fracture") as params:
             fracture = Fracture.of(system, params)
@@ -178,7 +184,8 @@ def _explicit(ctx: RunContext, system: PDSystem) -> ParticleSolution:
                 k = body_idx[int(np.argmin(np.linalg.norm(xy[body_idx] - np.asarray(point), axis=1)))]
                 probes[name] = (lambda u, v, t, k=k, c=comp: u[k, c])
             traj = integrate(model, u0, v0, dt, float(t_end), constraints=constraints_of(system, model),
-                             probes=probes, frames=ctx.scene.outputs.frames)
+                             probes=probes, frames=ctx.scene.outputs.frames,
+                             external=ctx.explicit_load(system.x, model.mass))
             bound = model.step_bound()
             ctx.notes.append(f"explicit: dt = {dt:.6g}, stable step {dt_crit:.6g} (Lanczos)"
                              + (f", {bound[0]} {bound[1]:.6g}" if bound else "")
@@ -208,7 +215,8 @@ register_method(Method(
     solve=solve,
     options=options,
     check=check,
-    effects=frozenset({"dynamics", "fracture"}),
+    effects={"static": frozenset({"fracture"}), "explicit": frozenset({"dynamics", "fracture"})},
+    terms={"static": frozenset({"body_force"}), "explicit": frozenset({"body_force", "nodal_force"})},
     kinds=frozenset({"elasticity"}),
     label=lambda o: f"pd-{o.get('model', 'bond')}" + ("-adr" if o.get("solver") == "adr" else ""),
     dimensions=frozenset({1, 2, 3}), analyses=frozenset({"static", "explicit"}), free_body=True,

@@ -662,15 +662,16 @@ def solve_explicit(ctx):
     if wall is not None:
         probes["impulse"] = lambda u, v, t: wall.impulse
     cfl = dyn.get("cfl", 0.5)
+    load = ctx.explicit_load(X, model.mass)  # the declared body and nodal forces, on the nodal points X + d
     with ctx.phase("solve"), ctx.effect("dynamics"):
         t0 = time.perf_counter()
         if dyn.get("dt"):
             dt = time_step(model.critical_dt(), cfl, dyn.get("dt"))
             traj = integrate(model, u0, v0, dt, t_end, constraints=constraints, probes=probes,
-                             frames=ctx.scene.outputs.frames)
+                             frames=ctx.scene.outputs.frames, external=load)
         else:
             traj = integrate(model, u0, v0, math.inf, t_end, constraints=constraints, probes=probes,
-                             frames=ctx.scene.outputs.frames, adapt=cfl)
+                             frames=ctx.scene.outputs.frames, adapt=cfl, external=load)
         t_run = time.perf_counter() - t0
     for name in ("plasticity", "contact"):  # each declared effect's own seconds, out of the dynamics
         if name in effects:

@@ -174,7 +174,7 @@ def solve(ctx: RunContext) -> ParticleSolution:
     adapt = float(dyn.get("cfl", 0.5)) if plastic is not None and not dyn.get("dt") else None
     with ctx.phase("solve"), ctx.effect("dynamics"):
         traj = integrate(model, u0, v0, dt, t_end, constraints=tuple(constraints), probes=probes, frames=frames_n,
-                         adapt=adapt)
+                         adapt=adapt, external=ctx.explicit_load(X, model.mass))
     with ctx.phase("post"):
         body = ps.body
         fields: dict[str, np.ndarray] = {"velocity": traj.v[body], "volume": ps.volume[body]}
@@ -229,7 +229,8 @@ def solve(ctx: RunContext) -> ParticleSolution:
 
 register_method(Method(
     name="sph", solve=solve, options=OPTIONS,
-    effects=frozenset({"dynamics", "artificial_viscosity", "artificial_stress", "plasticity", "contact"}),
+    effects={"explicit": frozenset({"dynamics", "artificial_viscosity", "artificial_stress", "plasticity", "contact"})},
+    terms={"explicit": frozenset({"body_force", "nodal_force"})},
     kinds=frozenset({"elasticity"}), particles=True,
     label=lambda o: "sph-ul" if o.get("formulation") == "updated_lagrangian" else "sph-tl",
     dimensions=frozenset({1, 2}), analyses=frozenset({"explicit"}), free_body=True, traction=False,
