@@ -75,6 +75,18 @@ class Method:
     particles: bool = False
     #: a reference solution (the FEM reference): reports compare the other methods with it
     reference: bool = False
+    #: the size estimate (``meshverify.limits``): (options, dimension, n_nodes) -> (integration
+    #: points per node, neighbours per point)
+    footprint: Callable[[dict[str, Any], int, float], tuple[float, float]] = \
+        field(default=lambda options, dimension, n_nodes: (1.0, 9.0))
+    #: (options, explicit) -> whether the run factors its sparse matrix (the estimate counts the factors)
+    direct_solve: Callable[[dict[str, Any], bool], bool] = field(default=lambda options, explicit: False)
+    #: options -> the [method] keys besides the spacing that drive its memory (named in a size refusal)
+    size_options: Callable[[dict[str, Any]], tuple[str, ...]] = field(default=lambda options: ())
+    #: options -> the patch-table columns of a run: {"integration", "order", "cells", "variant"} (variant:
+    #: the suffix of its test name, e.g. "gauss-o4", "P1")
+    patch_row: Callable[[dict[str, Any]], dict[str, Any]] = field(
+        default=lambda options: {"integration": None, "order": None, "cells": None, "variant": ""})
 
     def __post_init__(self) -> None:
         effects = self.effects
