@@ -10,7 +10,7 @@ import pytest
 
 from meshverify.effects import EFFECTS, Effect, register_effect
 from meshverify.integration import SCHEMES, Scheme, register_scheme
-from meshverify.integration.dni import dni_rule
+from meshverify.integration.dni import dni_explicit, dni_rule
 from meshverify.loader import scene_from_dict
 from meshverify.problems.base import REGISTRY
 from meshverify.run import run_scene
@@ -20,7 +20,8 @@ from meshverify.run import run_scene
 def throwaway_scheme():
     # the whole extension: a rule builder and one registration line (here DNI under a new name)
     register_scheme(Scheme("dni_copy", build=lambda domain, nodes, shape_fn, opts: dni_rule(domain, nodes, shape_fn),
-                           description="direct nodal integration, registered by a test"))
+                           description="direct nodal integration, registered by a test", explicit=dni_explicit,
+                           nodal=True, consistent=False))
     yield "dni_copy"
     del SCHEMES["dni_copy"]
 
@@ -46,6 +47,41 @@ def test_a_new_scheme_appears_in_methods_patch_and_a_study(throwaway_scheme, cli
     result = run_study(study, tmp_path / "study", jobs=1)
     table = result["table"]
     assert set(table["label"]) == {"rkpm-dni_copy"} and (table["status"] == "ok").all()
+
+
+def test_a_new_scheme_runs_explicitly_and_in_the_benches_and_hard_cases(throwaway_scheme):
+    """The same one registration line runs the Taylor bar (5 x 50, 10 us) as DNI does, to the last
+    digit, and the explicit bench and the Taylor hard case pick it up from the registry."""
+    from meshverify.api import run, scene_from_dict
+    from meshverify.bench import explicit_cases
+    from meshverify.stability.cases._common import rk_methods
+
+    def bar(integration):
+        return run(scene_from_dict({
+            "problem": {"name": "taylor_bar"}, "method": {"name": "rkpm", "integration": integration},
+            "nodes": {"kind": "grid", "spacing": 0.64e-3}, "outputs": {"vtu": False},
+            "effects": {"dynamics": {"cfl": 0.9, "t_end": 10e-6}, "plasticity": {"yield_stress": 0.4e9},
+                        "contact": {}}}))
+
+    copy, dni = bar("dni_copy"), bar("dni")
+    assert copy.status == dni.status == "ok" and copy.record["dynamics"]["steps"] == dni.record["dynamics"]["steps"]
+    assert np.array_equal(copy.values, dni.values)
+    assert "rkpm-dni_copy" in {c["label"] for c in explicit_cases([500])}
+    assert {"name": "rkpm", "integration": "dni_copy"} in rk_methods(explicit=True)
+    assert {"name": "rkpm", "integration": "dni_copy"} not in rk_methods(consistent_only=True)
+
+
+def test_a_scheme_without_an_explicit_form_is_refused_for_an_explicit_scene():
+    register_scheme(Scheme("static_only", build=lambda domain, nodes, shape_fn, opts: dni_rule(domain, nodes, shape_fn),
+                           description="a static-only scheme, registered by a test"))
+    try:
+        with pytest.raises(Exception) as info:
+            scene_from_dict({"problem": {"name": "taylor_bar"}, "method": {"name": "rkpm", "integration": "static_only"},
+                             "nodes": {"spacing": 0.64e-3}, "effects": {"dynamics": {}}})
+    finally:
+        del SCHEMES["static_only"]
+    assert str(info.value).startswith("method.integration = 'static_only' has no explicit form (its Scheme registers "
+                                      "no explicit builder), so it cannot run with effects.dynamics; allowed: ")
 
 
 def test_a_new_problem_is_one_class_and_a_decorator(tmp_path):

@@ -14,7 +14,6 @@ from meshverify.integration.gauss import gauss_rule
 from meshverify.integration.scni import scni_rule
 from meshverify.nodes import make_nodes
 from meshverify.rk.explicit import (
-    INTEGRATIONS,
     _full_options,
     _shape_fn,
     elastic_D,
@@ -23,6 +22,8 @@ from meshverify.rk.explicit import (
     row_sum_mass,
     voigt_operators,
 )
+
+INTEGRATIONS = ("gauss", "dni", "scni", "mscni")  # the builtin schemes; every one has an explicit form
 
 R0, L0, H = 3.2, 32.4, 0.64  # the Taylor bar's cross-section (mm), 6 x 51 nodes
 E, NU = 117e3, 0.35  # MPa

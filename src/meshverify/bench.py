@@ -368,19 +368,19 @@ def taylor_spacing_for(n_nodes: float) -> float:
 
 def explicit_cases(sizes: Iterable[float], integrations: Iterable[str] | None = None,
                    t_end: float = 2e-6) -> list[dict]:
-    """Per size: explicit RKPM with each integration and the FEM reference (axisymmetric), SPH-TL
+    """Per size: explicit RKPM with each integration (default: every registered scheme with an
+    explicit form) and the FEM reference (axisymmetric), SPH-TL
     (plane strain: meshverify's SPH is 2D Cartesian), all on the grid of the same spacing, each run
     for the first ``t_end`` seconds of the impact (the step count follows from the stable step)."""
-    integrations = tuple(integrations) if integrations is not None else ("dni", "scni", "mscni", "gauss")
+    from .integration import get_scheme
+    from .rk.explicit import explicit_schemes
+
+    integrations = tuple(integrations) if integrations is not None else explicit_schemes()
     cases = []
     for n in sizes:
         h = taylor_spacing_for(n)
-        for integ in integrations:
-            method = {"name": "rkpm", "integration": integ}
-            if integ == "mscni":
-                method["stabilization"] = 0.01
-            if integ == "gauss":
-                method["order"] = 2
+        for integ in integrations:  # each scheme with the options its explicit benches use (Scheme.bench_options)
+            method = {"name": "rkpm", "integration": integ, **get_scheme(integ).bench_options}
             cases.append({"size": n, "label": f"rkpm-{integ}", "spacing": h, "method": method, "axisymmetric": True,
                           "t_end": t_end})
         cases.append({"size": n, "label": "fem-Q1", "spacing": h, "method": {"name": "fem", "element": "Q1"},

@@ -261,8 +261,7 @@ def _cmd_patch(args: argparse.Namespace) -> int:
         print(format_rows(rows))
     if args.junit:
         def variant(r: dict) -> str:
-            order = f"-o{r['order']}" if r.get("order") and r["method"] != "fem" else ""
-            return f"patch.{r['method']}-{r['integration']}{order}" + (f"-{r['cells']}" if r.get("cells") else "")
+            return f"patch.{r['method']}-{r['variant']}" + (f"-{r['cells']}" if r.get("cells") else "")
 
         write_junit(args.junit, "patch", [
             {"name": f"{r['problem']} {r['nodes']}", "classname": variant(r),

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
 
 from .errors import SceneError
 
@@ -80,27 +79,6 @@ def _measure(domain, dimension: int, problem) -> float:
     return area
 
 
-def _footprint(method: str, options: dict[str, Any], dimension: int, n_nodes: float) -> tuple[float, float]:
-    """(integration points per node, neighbours per point) of a method with these options."""
-    ball = {1: lambda r: 2 * r, 2: lambda r: math.pi * r * r, 3: lambda r: 4 / 3 * math.pi * r**3}[dimension]
-    if method == "rkpm":
-        neighbours = max(1.0, ball(float(options.get("support", 2.0))))
-        if options.get("integration") == "gauss":
-            order = float(options.get("order", 4))
-            cells = float(options.get("cells") or 0)  # background cells per direction (0: one per node)
-            per_node = 1.0 if not cells else cells**dimension / max(n_nodes, 1.0)
-            return order**dimension * max(per_node, 1.0), neighbours
-        return (3.0 if options.get("integration") == "mscni" else 1.0), neighbours
-    if method == "pd":
-        return 1.0, max(1.0, ball(float(options.get("horizon_ratio", 3.0))))
-    if method == "sph":
-        return 1.0, max(1.0, ball(2.0 * float(options.get("h_ratio", 1.3))))
-    if method == "fem":
-        quadratic = str(options.get("element", "P1")) in ("P2", "Q2")
-        return (4.0 if quadratic else 1.0), (19.0 if quadratic else 9.0)
-    return 1.0, 9.0
-
-
 def estimate(scene, problem, method) -> dict[str, float]:
     """Estimated size of a validated scene: n_nodes, n_points, neighbours, n_dof, memory_gb, steps
     (formulas in the module docstring)."""
@@ -108,13 +86,12 @@ def estimate(scene, problem, method) -> dict[str, float]:
     h = float(scene.nodes.spacing)
     n_nodes = _measure(problem.domain, dimension, problem) / h**dimension
     options = dict(scene.method.options)
-    points_per_node, neighbours = _footprint(scene.method.name, options, dimension, n_nodes)
+    points_per_node, neighbours = method.footprint(options, dimension, n_nodes)
     components = 1 if problem.kind == "poisson" else dimension
     n_dof = n_nodes * components
     memory = 32.0 * n_nodes * points_per_node * neighbours + 12.0 * components**2 * n_nodes * neighbours
     dynamics = scene.effects.get("dynamics") if scene.effects else None
-    if dynamics is None and scene.method.name in ("rkpm", "fem") or (
-            scene.method.name == "pd" and dynamics is None and options.get("solver", "direct") == "direct"):
+    if method.direct_solve(options, dynamics is not None):
         memory += 12.0 * 3.0 * n_dof ** (5.0 / 3.0 if dimension == 3 else 1.5 if dimension == 2 else 1.0)
     steps = 0.0
     if dynamics is not None:
@@ -142,9 +119,7 @@ def check_limits(scene, problem, method) -> dict[str, float]:
     size = estimate(scene, problem, method)
     limit = max_memory_gb()
     if limit and size["memory_gb"] > limit:
-        gauss = scene.method.options.get("integration") == "gauss"
-        drivers = ["nodes.spacing"] + {"rkpm": ["method.support"] + (["method.order"] if gauss else []),
-                                       "pd": ["method.horizon_ratio"], "sph": ["method.h_ratio"]}.get(scene.method.name, [])
+        drivers = ["nodes.spacing", *method.size_options(dict(scene.method.options))]
         raise SceneError(
             "nodes.spacing", scene.nodes.spacing,
             f"a scene within the memory limit of {limit:.3g} GB (raise it with --max-memory GB or "

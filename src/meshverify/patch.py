@@ -14,6 +14,7 @@ import numpy as np
 
 from .integration import schemes
 from .loader import scene_from_dict
+from .methods import get_method
 from .norms import PATCH_TOL
 from .run import run_scene
 
@@ -41,20 +42,17 @@ def patch_cases(quadratic: bool = True, gauss_orders: Iterable[int] = range(1, 7
 
 def _row(case: dict[str, Any], nodes: dict[str, Any], record: dict[str, Any], tol: float) -> dict[str, Any]:
     m = case["method"]
-    if m["name"] == "fem":
-        integration, order = m["element"], int(m["element"][1])
-    else:
-        integration = m["integration"]
-        order = m.get("order")
+    columns = get_method(m["name"]).patch_row(m)  # the method's own: scheme or element, order, cells
     err = record["errors"]
     l2 = err.get("l2", float("nan"))
     mx = err.get("max_rel", float("nan"))
     return {
         "problem": case["problem"],
         "method": m["name"],
-        "integration": integration,
-        "order": order,
-        "cells": ("misaligned" if m.get("offset") else "aligned") if "offset" in m else None,
+        "integration": columns["integration"],
+        "order": columns["order"],
+        "cells": columns["cells"],
+        "variant": columns["variant"],
         "basis": m.get("basis"),
         "nodes": nodes["kind"] if nodes["kind"] != "file" else f"file:{nodes['file']}",
         "n_nodes": record["n_nodes"],

@@ -5,13 +5,30 @@ A scheme is one module that ends with one registration line::
     register_scheme(Scheme("dni", build=lambda domain, nodes, shape_fn, opts: dni_rule(domain, nodes, shape_fn),
                            description="direct nodal integration at the nodes"))
 
-``build(domain, nodes, shape_fn, opts) -> IntegrationRule`` gives the operators at the scheme's
-points (``integration.rule``); ``options`` are the scheme's own [method] keys (Gauss: order,
-cells, offset), merged into RKPM's schema; ``patch_variants`` are the option sets that
-``meshverify patch`` tests (Gauss: each order on aligned and misaligned cells); ``label(opts)``
-the suffix of the run label (``rkpm-gauss-o4``). Everything else (RKPM's ``integration`` choices,
-``meshverify patch``, ``meshverify bench``, the CLI defaults, ``meshverify methods``, studies
-and tests) reads ``SCHEMES``, so a new scheme appears everywhere without other edits.
+A scheme carries everything about itself:
+
+- ``build(domain, nodes, shape_fn, opts) -> IntegrationRule``: the static operators at its
+  points (``integration.rule``);
+- ``explicit(domain, nodes, shape_fn, opts, axisymmetric, D) -> ExplicitOperators``: the
+  operators of explicit RKPM on the reference configuration (the deformation gradient at its
+  points, the axisymmetric weights and hoop operator; ``D`` the small-strain elastic matrix for a
+  linear stabilisation, or None); None: the scheme has no explicit form, and explicit scenes
+  with it are refused at load;
+- ``nodal``: its points are the nodes (a point's value is the value over the node's Voronoi cell);
+- ``points_per_node(opts, dimension, n_nodes)``: integration points per node, for the size
+  estimate (``meshverify.limits``); ``size_options``: its [method] keys that drive the memory;
+- ``consistent``: it passes the linear patch test (DNI does not: hard cases that measure how
+  an accurate scheme degrades leave it out);
+- ``bench_options``: the values of its keys that the explicit benches and hard cases run it with
+  (MSCNI: the small stabilisation alpha = 0.01 that suits plastic flow; Gauss: order 2);
+- ``options``: its own [method] keys (Gauss: order, cells, offset), merged into RKPM's schema;
+  ``patch_variants``: the option sets ``meshverify patch`` tests (Gauss: each order on aligned and
+  misaligned cells); ``label(opts)``: the suffix of the run label (``rkpm-gauss-o4``).
+
+Everything else (RKPM's ``integration`` choices, static and explicit RKPM, ``meshverify patch``,
+``meshverify bench``, the hard cases, the size estimate, the CLI defaults, ``meshverify
+methods``, studies and tests) reads ``SCHEMES``, so a new scheme appears everywhere without
+other edits.
 """
 
 from __future__ import annotations
@@ -35,6 +52,12 @@ class Scheme:
     options: dict[str, Option] = field(default_factory=dict)
     patch_variants: tuple[dict[str, Any], ...] = ({},)
     label: Callable[[dict[str, Any]], str] | None = None
+    explicit: Callable[..., Any] | None = None
+    nodal: bool = False
+    points_per_node: Callable[[dict[str, Any], int, float], float] = field(default=lambda opts, dim, n: 1.0)
+    size_options: tuple[str, ...] = ()
+    bench_options: dict[str, Any] = field(default_factory=dict)
+    consistent: bool = True
 
 
 SCHEMES: dict[str, Scheme] = {}

@@ -11,14 +11,16 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+import scipy.sparse as sp
 
 from ..geometry import Domain
 from ..nodes import NodeSet
 from ..rk.shape import RKShape
 from . import Scheme, register_scheme
-from .rule import BoundaryOperators, IntegrationRule, Operators
+from .cells import cell_geometry, nodal_volumes
+from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators
 
-__all__ = ["dni_rule", "nodal_boundary"]
+__all__ = ["dni_rule", "dni_explicit", "nodal_boundary"]
 
 
 def nodal_boundary(domain: Domain, nodes: NodeSet, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -50,8 +52,32 @@ def dni_rule(domain: Domain, nodes: NodeSet, shape_fn: Callable[[np.ndarray, boo
     return IntegrationRule(dom, boundary, {"points": len(nodes)})
 
 
+def dni_explicit(domain: Domain, nodes: NodeSet, shape_fn, opts: dict, axisymmetric: bool,
+                 D=None) -> ExplicitOperators:
+    """Explicit DNI: the nodes with exact RK derivatives, w_L the Voronoi volume (in axisymmetry
+    2 pi int_{Omega_L} r dA, the revolved cell's exact volume: 2 pi R_L A_L would give the nodes on
+    the axis no volume); H = Phi / R_L, and on the axis (R_L = 0) the limit u_r / r -> d u_r / dr,
+    the row of Bx."""
+    x = nodes.points
+    sh = shape_fn(x, True)
+    Phi = sh.matrix()
+    Bx, By = sh.gradient_matrices()
+    volumes = nodal_volumes(cell_geometry(domain, nodes), len(x), axisymmetric)
+    hoop = None
+    on_axis = np.abs(x[:, 0]) <= 1e-9 * nodes.spacing
+    if axisymmetric:
+        inv_r = np.where(on_axis, 0.0, 1.0 / np.where(on_axis, 1.0, x[:, 0]))
+        # u_r / r at the node; on the axis its limit d u_r / dr (u_r(0) = 0 by symmetry)
+        hoop = (sp.diags(inv_r) @ Phi + sp.diags(on_axis.astype(float)) @ Bx).tocsr()
+    info = {"points": len(x), "on_axis": int(np.sum(on_axis)) if axisymmetric else 0}
+    return ExplicitOperators(x.copy(), volumes.copy(), Phi, Bx, By, hoop, info, None, volumes)
+
+
 register_scheme(Scheme(
     "dni",
     build=lambda domain, nodes, shape_fn, opts: dni_rule(domain, nodes, shape_fn),
     description="direct nodal integration at the nodes (Beissel & Belytschko 1996): fails the patch test",
+    explicit=dni_explicit,
+    nodal=True,
+    consistent=False,
 ))

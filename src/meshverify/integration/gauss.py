@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+import scipy.sparse as sp
 import shapely
 
 from ..geometry import Domain, _triangle_rule, gauss_legendre_01
@@ -21,9 +22,9 @@ from ..nodes import NodeSet
 from ..rk.shape import RKShape
 from ..schema import Option
 from . import Scheme, register_scheme
-from .rule import BoundaryOperators, IntegrationRule, Operators
+from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators
 
-__all__ = ["gauss_points", "gauss_rule"]
+__all__ = ["gauss_points", "gauss_rule", "gauss_explicit"]
 
 
 def gauss_points(
@@ -109,6 +110,25 @@ def _label(opts: dict) -> str:
     return f"gauss-o{opts.get('order', 4)}" + ("-shift" if opts.get("offset") else "")
 
 
+def gauss_explicit(domain: Domain, nodes: NodeSet, shape_fn, opts: dict, axisymmetric: bool,
+                   D=None) -> ExplicitOperators:
+    """Explicit operators at the Gauss points of the background cells, exact RK derivatives; in
+    axisymmetry w_q = 2 pi r_q w_q^area and H = Phi / r_q (no Gauss point lies on the axis)."""
+    rule = gauss_rule(domain, nodes, shape_fn, opts["order"], opts["cells"] or None, opts["offset"])
+    ops = rule.domain
+    points = ops.points
+    weights = ops.weights * (2.0 * np.pi * points[:, 0] if axisymmetric else 1.0)
+    hoop = (sp.diags(1.0 / points[:, 0]) @ ops.Phi).tocsr() if axisymmetric else None
+    return ExplicitOperators(points, weights, ops.Phi, ops.Bx, ops.By, hoop, dict(rule.info))
+
+
+def _points_per_node(opts: dict, dimension: int, n_nodes: float) -> float:
+    """order^d Gauss points per background cell, one cell per node unless ``cells`` fixes them."""
+    cells = float(opts.get("cells") or 0)
+    per_node = 1.0 if not cells else cells**dimension / max(n_nodes, 1.0)
+    return float(opts.get("order", 4)) ** dimension * max(per_node, 1.0)
+
+
 register_scheme(Scheme(
     "gauss",
     build=lambda domain, nodes, shape_fn, opts: gauss_rule(domain, nodes, shape_fn, opts["order"],
@@ -122,5 +142,9 @@ register_scheme(Scheme(
                          low_inclusive=True, high=1.0),
     },
     patch_variants=tuple({"order": order, "offset": offset} for order in range(1, 7) for offset in (0.0, 0.5)),
+    explicit=gauss_explicit,
+    points_per_node=_points_per_node,
+    size_options=("order",),
+    bench_options={"order": 2},
     label=_label,
 ))

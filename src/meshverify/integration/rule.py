@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["Operators", "BoundaryOperators", "IntegrationRule"]
+__all__ = ["Operators", "BoundaryOperators", "IntegrationRule", "ExplicitOperators"]
 
 
 @dataclass(frozen=True)
@@ -46,3 +46,26 @@ class IntegrationRule:
     stabilization: Operators | None = None
     #: smoothed schemes: (Sx, Sy, points) with domain.Bx = Sx @ Phi(points) (see SmoothedGradient)
     smoothing: tuple[sp.csr_matrix, sp.csr_matrix, np.ndarray] | None = None
+
+
+@dataclass(frozen=True)
+class ExplicitOperators:
+    """What a scheme hands to explicit (total-Lagrangian) RKPM, built once on the reference
+    configuration (``Scheme.explicit``; the engine is ``meshverify.solid.explicit``).
+
+    points (q, 2): integration points (x, y) or (r, z); weights (q,): reference volume per point
+    (2 pi r dA in axisymmetry); Phi (q, n): values; Bx, By (q, n): gradient operators; hoop (q, n)
+    or None: u_r / R at the points (axisymmetric); K_stab (2n, 2n) or None: a linear stabilisation
+    stiffness on the blocked dofs [u_x(n), u_y(n)]; volumes (n,) or None: the nodal volumes when
+    the scheme computed them (Voronoi area, or 2 pi int r dA); info: facts of the construction.
+    """
+
+    points: np.ndarray
+    weights: np.ndarray
+    Phi: sp.csr_matrix
+    Bx: sp.csr_matrix
+    By: sp.csr_matrix
+    hoop: sp.csr_matrix | None
+    info: dict
+    K_stab: sp.csr_matrix | None = None
+    volumes: np.ndarray | None = None

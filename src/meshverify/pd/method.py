@@ -20,6 +20,7 @@ the break events of a static fracture run (``t`` = event number, ``load_factor``
 from __future__ import annotations
 
 import contextlib
+import math
 
 import numpy as np
 
@@ -220,6 +221,10 @@ register_method(Method(
     kinds=frozenset({"elasticity"}),
     label=lambda o: f"pd-{o.get('model', 'bond')}" + ("-adr" if o.get("solver") == "adr" else ""),
     dimensions=frozenset({1, 2, 3}), analyses=frozenset({"static", "explicit"}), free_body=True,
+    footprint=lambda o, dimension, n: (1.0, max(1.0, {1: 2.0, 2: math.pi, 3: 4 * math.pi / 3}[dimension]
+                                                * float(o.get("horizon_ratio", 3.0)) ** dimension)),
+    direct_solve=lambda o, explicit: not explicit and o.get("solver", "direct") == "direct",
+    size_options=lambda o: ("method.horizon_ratio",),
     description="peridynamics: bond-based PMB or LPS state-based; static sparse solve, explicit dynamics, fracture",
     particles=True,
 ))

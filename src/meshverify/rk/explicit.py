@@ -9,40 +9,11 @@ carries fixed sparse operators (shapes: q points, n nodes)
     f_int = sum_q w_q B_q^T P_q                           (P the first Piola-Kirchhoff stress)
 
 so a step is sparse products plus the point loop of the material update (the engine,
-``meshverify.solid.explicit``). The integrations differ only in where and how they sample:
-
-- ``gauss``: Gauss points of the background cells (``integration.gauss.gauss_rule``), exact RK
-  derivatives; axisymmetric w_q = 2 pi r_q w_q^area, H = Phi / r_q (no Gauss point on the axis).
-- ``dni``: the nodes, exact RK derivatives at the nodes (Beissel & Belytschko 1996); w_L = the
-  Voronoi volume of the node. Axisymmetric: w_L = 2 pi int_{Omega_L} r dA (the revolved cell's exact
-  volume; 2 pi R_L A_L would give the nodes on the axis no volume); H = Phi / R_L, and on the axis
-  (R_L = 0) the limit u_r / r -> d u_r / dr, i.e. the row of Bx.
-- ``scni``: strain smoothing over each node's Voronoi cell Omega_L of the reference configuration,
-  the nonlinear SCNI of Chen, Wu, Yoon & You (2001): F_L = I + (smoothed grad u)_L. In axisymmetry
-  the smoothing is volume-weighted (omega = r), by the divergence theorem on r u:
-
-      b~_r,I(L) = (1/W_L) [ oint_{Gamma_L} r phi_I n_r dGamma - int_{Omega_L} phi_I dA ],
-      b~_z,I(L) = (1/W_L)   oint_{Gamma_L} r phi_I n_z dGamma,
-      h~_I(L)   = (1/W_L)   int_{Omega_L} phi_I dA            (the smoothed hoop strain u_r / r),
-
-  W_L = int_{Omega_L} r dA, w_L = 2 pi W_L. The area term enters b~_r and h~ with the same
-  quadrature, so sum_L w_L (b~_r + h~) = 2 pi oint_Gamma r phi n_r exactly: the axisymmetric
-  integration constraint holds (linear patch test to round-off), h~ is finite on the axis
-  (no special case), and linear fields (u_r = a r + b z, ...) are reproduced exactly.
-  Plane strain: omega = 1, no area term, identical to ``integration.scni.scni_rule``.
-  To keep the engine's hoop formula F_thth = 1 + (Phi d_r) / R, the axisymmetric SCNI points carry
-  R_L = W_L / A_L (the cell's radial centroid) and Phi_L = (1/A_L) int_{Omega_L} phi dA (the
-  cell-averaged shape functions), so Phi d_r / R = h~ d_r.
-- ``mscni``: SCNI plus the sub-cell stabilisation of Puso, Chen, Zywicz & Elmer (2008): each cell is
-  split into the triangles S = (x_L, a, b) over its edges, the strain is smoothed over each S the same
-  way (E_S), and
-
-      K_stab = alpha sum_S |w_S| (E_S - E_L)^T D (E_S - E_L),
-
-  with the small-strain elastic D (plane strain 3 x 3 on (xx, yy, xy); axisymmetric 4 x 4 on
-  (rr, zz, thth, rz)). The stabilisation is linear (a fixed stiffness on the blocked dofs
-  [u_x(n), u_y(n)], f -= K_stab d), as in Puso et al. 2008: it only penalises the sub-cell
-  deviations that the cell strain does not see, and linear fields give E_S = E_L exactly.
+``meshverify.solid.explicit``). Each integration scheme builds its own operators
+(``Scheme.explicit`` of ``meshverify.integration``: Gauss points with exact derivatives, DNI at
+the nodes, SCNI smoothing over Voronoi cells with omega = r in axisymmetry, MSCNI's linear
+sub-cell stabilisation; the formulas are in each scheme's module); this module never names a
+scheme, so a registered scheme with an ``explicit`` builder runs here as it is.
 
 Lumped mass: the nodal volume, m_I = rho V_I (V_I the node's Voronoi area, or 2 pi int r dA in
 axisymmetry), positive by construction and exact in total for every integration. The row-sum mass
@@ -67,27 +38,21 @@ from dataclasses import dataclass, field, fields
 import numpy as np
 import scipy.sparse as sp
 
-from ..geometry import Domain, QuadDomain, gauss_legendre_01
-from ..integration.gauss import gauss_rule
-from ..integration.scni import cell_edges
+from ..errors import SceneError
+from ..geometry import Domain, QuadDomain
+from ..integration import get_scheme, schemes
+from ..integration.cells import cell_geometry, nodal_volumes
+from ..integration.voigt import elastic_D, linear_stiffness, voigt_operators
 from ..nodes import NodeSet, voronoi_cells
+from .shape import shape_function_of
 
 __all__ = ["RKOperators", "rk_operators", "rk_point_operators", "elastic_D", "voigt_operators",
            "linear_stiffness", "row_sum_mass", "spurious_mode_indicator", "solve_explicit", "bar_nodes",
-           "bar_impact_rk", "block_average", "to_point_operators", "INTEGRATIONS",
-           "DEFAULTS"]
-
-INTEGRATIONS = ("gauss", "dni", "scni", "mscni")
+           "bar_impact_rk", "block_average", "to_point_operators", "explicit_schemes", "DEFAULTS"]
 
 #: RK options used when a caller leaves them out (the defaults of the rkpm method's options)
 DEFAULTS = {"basis": 1, "support": 2.0, "support_kind": "uniform", "window": "cubic_bspline",
             "integration": "scni", "order": 4, "cells": 0, "offset": 0.0, "stabilization": 1.0}
-
-# 3-point rule on the unit triangle (barycentric (2/3, 1/6, 1/6) and permutations), degree 2
-_TRI_XI = np.array([1 / 6, 2 / 3, 1 / 6])
-_TRI_ETA = np.array([1 / 6, 1 / 6, 2 / 3])
-_TRI_W = np.array([1 / 6, 1 / 6, 1 / 6])
-
 
 @dataclass(frozen=True)
 class RKOperators:
@@ -115,223 +80,38 @@ class RKOperators:
     info: dict = field(default_factory=dict)
 
 
-def elastic_D(E: float, nu: float, axisymmetric: bool) -> np.ndarray:
-    """Small-strain elasticity in Voigt form, engineering shear.
-
-    Plane strain (xx, yy, xy): [[l+2m, l, 0], [l, l+2m, 0], [0, 0, m]];
-    axisymmetric (rr, zz, thth, rz): [[l+2m, l, l, 0], [l, l+2m, l, 0], [l, l, l+2m, 0], [0, 0, 0, m]],
-    l = E nu / ((1+nu)(1-2nu)), m = E / (2(1+nu)) (the 3D Lame constants).
-    """
-    lam = E * nu / ((1.0 + nu) * (1.0 - 2.0 * nu))
-    mu = E / (2.0 * (1.0 + nu))
-    if axisymmetric:
-        D = np.full((4, 4), 0.0)
-        D[:3, :3] = lam
-        D[[0, 1, 2], [0, 1, 2]] = lam + 2 * mu
-        D[3, 3] = mu
-        return D
-    return np.array([[lam + 2 * mu, lam, 0.0], [lam, lam + 2 * mu, 0.0], [0.0, 0.0, mu]])
-
-
-def voigt_operators(Bx: sp.csr_matrix, By: sp.csr_matrix, hoop: sp.csr_matrix | None = None) -> list[sp.csr_matrix]:
-    """Small-strain rows on blocked dofs [u_x(n), u_y(n)], each (q, 2n):
-    plane [eps_xx, eps_yy, gamma_xy]; with ``hoop`` [eps_rr, eps_zz, eps_thth, gamma_rz]."""
-    Z = sp.csr_matrix(Bx.shape)
-    rows = [sp.hstack([Bx, Z]), sp.hstack([Z, By])]
-    if hoop is not None:
-        rows.append(sp.hstack([hoop, Z]))
-    rows.append(sp.hstack([By, Bx]))
-    return [r.tocsr() for r in rows]
-
-
-def linear_stiffness(E_rows: list[sp.csr_matrix], weights: np.ndarray, D: np.ndarray) -> sp.csr_matrix:
-    """K = sum_q w_q E_q^T D E_q = sum_ab D_ab E_a^T W E_b, shape (2n, 2n), by sparse products."""
-    W = sp.diags(np.asarray(weights, float))
-    WE = [W @ e for e in E_rows]
-    K = None
-    for a, ea in enumerate(E_rows):
-        for b in range(len(E_rows)):
-            if D[a, b] != 0.0:
-                term = D[a, b] * (ea.T @ WE[b])
-                K = term if K is None else K + term
-    return sp.csr_matrix(K)
-
-
 def row_sum_mass(ops: RKOperators, rho: float) -> np.ndarray:
     """Row-sum lumped mass m_I = rho sum_q w_q phi_I(x_q) (= rho int phi_I by partition of unity), (n,)."""
     return rho * np.asarray(ops.Phi.T @ ops.weights).ravel()
 
 
-def _shape_fn(opts: dict, nodes: NodeSet):
-    from . import method as _rk  # lazy: rk.method will dispatch here
+def explicit_schemes() -> tuple[str, ...]:
+    """The registered integration schemes that have an explicit form (``Scheme.explicit``)."""
+    return tuple(name for name, scheme in schemes().items() if scheme.explicit is not None)
 
-    return _rk.shape_function_of(opts, nodes)
+
+def _shape_fn(opts: dict, nodes: NodeSet):
+    return shape_function_of(opts, nodes)
 
 
 def _full_options(opts: dict | None) -> dict:
     full = dict(DEFAULTS)
     full.update(opts or {})
-    if full["integration"] not in INTEGRATIONS:
-        raise ValueError(f"integration {full['integration']!r}: one of {INTEGRATIONS}")
+    if full["integration"] not in explicit_schemes():
+        raise SceneError("method.integration", full["integration"], explicit_schemes(),
+                         "has no explicit form (its Scheme has no explicit builder)")
     return full
-
-
-def _cells(domain: Domain, nodes: NodeSet):
-    """Clipped Voronoi cells, their unique edges and the signed fan triangles (x_L, a, b).
-
-    Returns a dict: areas (n,), vertices, edges, inc_cell/inc_edge/inc_sign (per cell-edge
-    incidence), va/vb (the incidence's edge oriented counter-clockwise for its cell), A_S (signed
-    fan-triangle areas, one per incidence), Wr_S = int_S r dA = A_S (r_L + r_a + r_b) / 3 (exact).
-    """
-    x = nodes.points
-    polys, areas = voronoi_cells(x, domain)
-    if np.any(areas <= 0):
-        bad = int(np.flatnonzero(areas <= 0)[0])
-        raise ValueError(f"node {bad} at {x[bad]} has an empty Voronoi cell in the domain")
-    vertices, edges, inc_cell, inc_edge, inc_sign = cell_edges(polys, nodes.spacing)
-    va = np.where(inc_sign > 0, edges[inc_edge, 0], edges[inc_edge, 1])
-    vb = np.where(inc_sign > 0, edges[inc_edge, 1], edges[inc_edge, 0])
-    xl, a, b = x[inc_cell], vertices[va], vertices[vb]
-    A_S = 0.5 * ((a[:, 0] - xl[:, 0]) * (b[:, 1] - xl[:, 1]) - (a[:, 1] - xl[:, 1]) * (b[:, 0] - xl[:, 0]))
-    Wr_S = A_S * (xl[:, 0] + a[:, 0] + b[:, 0]) / 3.0
-    return {"areas": areas, "vertices": vertices, "edges": edges, "inc_cell": inc_cell, "inc_edge": inc_edge,
-            "inc_sign": inc_sign, "va": va, "vb": vb, "A_S": A_S, "Wr_S": Wr_S}
-
-
-def _nodal_volumes(geo: dict, n: int, axisymmetric: bool) -> np.ndarray:
-    """V_I: the clipped Voronoi area, or 2 pi int_{Omega_I} r dA in axisymmetry (n,)."""
-    if not axisymmetric:
-        return geo["areas"]
-    return 2.0 * np.pi * np.bincount(geo["inc_cell"], weights=geo["Wr_S"], minlength=n)
-
-
-def _triangle_integrals(shape_fn, apex, a, b, A, rows, n_rows, n_nodes) -> sp.csr_matrix:
-    """Rows (n_rows, n) of int_S phi dA over triangles (apex, a, b) with signed areas A, summed
-    into ``rows``; 3-point degree-2 rule (exact for the linear fields RK reproduces)."""
-    keep = A != 0.0
-    apex, a, b, A, rows = apex[keep], a[keep], b[keep], A[keep], rows[keep]
-    e1, e2 = a - apex, b - apex
-    pts = (apex[:, None, :] + _TRI_XI[None, :, None] * e1[:, None, :] + _TRI_ETA[None, :, None] * e2[:, None, :])
-    w = (2.0 * A[:, None] * _TRI_W[None, :]).ravel()
-    Phi_t = shape_fn(pts.reshape(-1, 2), False).matrix()
-    T = sp.csr_matrix((w, (np.repeat(rows, 3), np.arange(len(w)))), shape=(n_rows, len(w)))
-    return (T @ Phi_t).tocsr()
-
-
-def _smoothed(domain: Domain, nodes: NodeSet, shape_fn, n_edge: int, axisymmetric: bool, alpha: float | None,
-              D: np.ndarray | None):
-    """SCNI (and MSCNI) operators with omega = 1 (plane) or omega = r (axisymmetric); see module doc."""
-    n = len(nodes)
-    x = nodes.points
-    geo = _cells(domain, nodes)
-    vertices, edges = geo["vertices"], geo["edges"]
-    inc_cell, inc_edge, inc_sign = geo["inc_cell"], geo["inc_edge"], geo["inc_sign"]
-    p0 = vertices[edges[:, 0]]
-    d = vertices[edges[:, 1]] - p0
-    length = np.linalg.norm(d, axis=1)
-    normal = np.column_stack([d[:, 1], -d[:, 0]]) / length[:, None]  # right normal of the canonical direction
-    g, gw = gauss_legendre_01(n_edge)
-    ne = len(edges)
-    pts = (p0[:, None, :] + g[None, :, None] * d[:, None, :]).reshape(-1, 2)
-    w = (length[:, None] * gw[None, :]).ravel()
-    omega = pts[:, 0] if axisymmetric else np.ones(len(pts))
-    Phi_e = shape_fn(pts, False).matrix()
-    k = np.arange(n_edge)
-    rows = np.repeat(inc_cell, n_edge)
-    q = (inc_edge[:, None] * n_edge + k[None, :]).ravel()
-    sgn = np.repeat(inc_sign, n_edge)
-    # boundary integral of omega phi n over each cell (unnormalised)
-    Gx = sp.csr_matrix((sgn * omega[q] * w[q] * normal[q // n_edge, 0], (rows, q)), shape=(n, ne * n_edge)) @ Phi_e
-    Gy = sp.csr_matrix((sgn * omega[q] * w[q] * normal[q // n_edge, 1], (rows, q)), shape=(n, ne * n_edge)) @ Phi_e
-    areas = geo["areas"]
-    if axisymmetric:
-        W_L = np.bincount(inc_cell, weights=geo["Wr_S"], minlength=n)
-        A_L = _triangle_integrals(shape_fn, x[inc_cell], vertices[geo["va"]], vertices[geo["vb"]], geo["A_S"],
-                                  inc_cell, n, n)  # int_{Omega_L} phi dA
-        Gx = Gx - A_L
-    else:
-        W_L = areas  # = the signed fan sum of the cell to round-off
-    inv = sp.diags(1.0 / W_L)
-    Bx, By = (inv @ Gx).tocsr(), (inv @ Gy).tocsr()
-    hoop = (inv @ A_L).tocsr() if axisymmetric else None
-    if axisymmetric:
-        points = np.column_stack([W_L / areas, x[:, 1]])
-        Phi = (sp.diags(1.0 / areas) @ A_L).tocsr()
-        weights = 2.0 * np.pi * W_L
-    else:
-        points = x.copy()
-        Phi = shape_fn(x, False).matrix()
-        weights = W_L
-    info = {"points": n, "edges": ne, "edge_points": n_edge}
-    K_stab = None
-    if alpha:
-        K_stab, n_sub = _subcell_stiffness(x, geo, pts, w, omega, normal, Phi_e, Bx, By, hoop, shape_fn, n_edge,
-                                           axisymmetric, alpha, D)
-        info.update(subcells=n_sub, stabilization=alpha)
-    return points, weights, Phi, Bx, By, hoop, K_stab, _nodal_volumes(geo, n, axisymmetric), info
-
-
-def _subcell_stiffness(x, geo, pts, w, omega, normal, Phi_e, Bx, By, hoop, shape_fn, n_edge, axisymmetric, alpha, D):
-    """K_stab = alpha sum_S |w_S| (E_S - E_L)^T D (E_S - E_L) over the fan triangles S = (x_L, a, b).
-
-    E_S is the strain smoothed over S exactly as over the cell (edge a -> b, spokes x_L -> a and
-    b -> x_L, and in axisymmetry the area term and the hoop strain int_S phi dA / int_S r dA).
-    Triangles of (nearly) zero area (a boundary node on its own edge) are skipped."""
-    n = len(x)
-    vertices = geo["vertices"]
-    A_S_all = geo["A_S"]
-    ok = np.abs(A_S_all) > 1e-10 * geo["areas"][geo["inc_cell"]]
-    va, vb, cell, edge, sign = (geo["va"][ok], geo["vb"][ok], geo["inc_cell"][ok], geo["inc_edge"][ok],
-                                geo["inc_sign"][ok])
-    A_S, Wr_S = A_S_all[ok], geo["Wr_S"][ok]
-    nS = len(A_S)
-    W_S = Wr_S if axisymmetric else A_S
-    spoke_keys, spoke_of = np.unique(np.concatenate([np.column_stack([cell, va]), np.column_stack([cell, vb])]),
-                                     axis=0, return_inverse=True)
-    spoke_of = spoke_of.ravel()
-    ia, ib = spoke_of[:nS], spoke_of[nS:]
-    s0 = x[spoke_keys[:, 0]]
-    d = vertices[spoke_keys[:, 1]] - s0
-    length = np.linalg.norm(d, axis=1)
-    nrm = np.column_stack([d[:, 1], -d[:, 0]]) / np.maximum(length, 1e-300)[:, None]
-    g, gw = gauss_legendre_01(n_edge)
-    sp_pts = (s0[:, None, :] + g[None, :, None] * d[:, None, :]).reshape(-1, 2)
-    sp_w = (length[:, None] * gw[None, :]).ravel()
-    sp_om = sp_pts[:, 0] if axisymmetric else np.ones(len(sp_pts))
-    Phi_s = shape_fn(sp_pts, False).matrix()
-    k = np.arange(n_edge)
-    qe = (edge[:, None] * n_edge + k).ravel()
-    qa = (ia[:, None] * n_edge + k).ravel()
-    qb = (ib[:, None] * n_edge + k).ravel()
-    rows = np.repeat(np.arange(nS), n_edge)
-    inv = 1.0 / W_S[rows]
-    ops = []
-    for c in range(2):
-        Te = sp.csr_matrix((np.repeat(sign, n_edge) * normal[qe // n_edge, c] * omega[qe] * w[qe] * inv, (rows, qe)),
-                           shape=(nS, len(pts)))
-        Ts = sp.csr_matrix((np.concatenate([nrm[qa // n_edge, c] * sp_om[qa] * sp_w[qa] * inv,
-                                            -nrm[qb // n_edge, c] * sp_om[qb] * sp_w[qb] * inv]),
-                            (np.concatenate([rows, rows]), np.concatenate([qa, qb]))),
-                           shape=(nS, len(spoke_keys) * n_edge))
-        ops.append((Te @ Phi_e + Ts @ Phi_s).tocsr())
-    hoop_S = None
-    if axisymmetric:
-        A_int = _triangle_integrals(shape_fn, x[cell], vertices[va], vertices[vb], A_S, np.arange(nS), nS, n)
-        ops[0] = (ops[0] - sp.diags(1.0 / W_S) @ A_int).tocsr()
-        hoop_S = (sp.diags(1.0 / W_S) @ A_int - hoop[cell]).tocsr()
-    dBx, dBy = (ops[0] - Bx[cell]).tocsr(), (ops[1] - By[cell]).tocsr()
-    wS = alpha * np.abs(W_S) * (2.0 * np.pi if axisymmetric else 1.0)
-    return linear_stiffness(voigt_operators(dBx, dBy, hoop_S), wS, D), nS
 
 
 def rk_operators(domain: Domain, nodes: NodeSet, opts: dict | None = None, axisymmetric: bool = False, *,
                  material=None, E: float | None = None, nu: float | None = None,
                  rho: float | None = None, lumping: str = "volume") -> RKOperators:
-    """The explicit-RKPM operators of ``opts["integration"]`` (gauss | dni | scni | mscni).
+    """The explicit-RKPM operators of ``opts["integration"]``, built by that scheme's
+    ``Scheme.explicit`` (any registered scheme that has one: ``explicit_schemes()``).
 
     opts: the rkpm method's options (missing keys take ``DEFAULTS``). ``material`` (with E, nu,
-    rho) or E, nu, rho: E and nu are needed for the MSCNI stabilisation (D), rho for the mass
-    (without it the mass is the nodal volume). Shapes and formulas in the module doc.
+    rho) or E, nu, rho: E and nu give the small-strain D a scheme's linear stabilisation needs
+    (MSCNI), rho the mass (without it the mass is the nodal volume). Shapes in ``RKOperators``.
     """
     t0 = time.perf_counter()
     opts = _full_options(opts)
@@ -341,42 +121,12 @@ def rk_operators(domain: Domain, nodes: NodeSet, opts: dict | None = None, axisy
         rho = material.rho if rho is None else rho
     shape_fn = _shape_fn(opts, nodes)
     integration = opts["integration"]
-    n = len(nodes)
-    x = nodes.points
-    K_stab = None
-    hoop = None
-    info: dict = {}
-    if integration == "gauss":
-        rule = gauss_rule(domain, nodes, shape_fn, opts["order"], opts["cells"] or None, opts["offset"])
-        ops = rule.domain
-        points, Phi, Bx, By = ops.points, ops.Phi, ops.Bx, ops.By
-        weights = ops.weights * (2.0 * np.pi * points[:, 0] if axisymmetric else 1.0)
-        if axisymmetric:
-            hoop = (sp.diags(1.0 / points[:, 0]) @ Phi).tocsr()
-        volumes = _nodal_volumes(_cells(domain, nodes), n, axisymmetric)
-        info = dict(rule.info)
-    elif integration == "dni":
-        sh = shape_fn(x, True)
-        Phi = sh.matrix()
-        Bx, By = sh.gradient_matrices()
-        volumes = _nodal_volumes(_cells(domain, nodes), n, axisymmetric)
-        points, weights = x.copy(), volumes.copy()
-        if axisymmetric:
-            on_axis = np.abs(x[:, 0]) <= 1e-9 * nodes.spacing
-            inv_r = np.where(on_axis, 0.0, 1.0 / np.where(on_axis, 1.0, x[:, 0]))
-            # u_r / r at the node; on the axis its limit d u_r / dr (u_r(0) = 0 by symmetry)
-            hoop = (sp.diags(inv_r) @ Phi + sp.diags(on_axis.astype(float)) @ Bx).tocsr()
-        info = {"points": n, "on_axis": int(np.sum(np.abs(x[:, 0]) <= 1e-9 * nodes.spacing)) if axisymmetric else 0}
-    else:
-        alpha = opts["stabilization"] if integration == "mscni" else None
-        D = None
-        if alpha:
-            if E is None or nu is None:
-                raise ValueError("integration 'mscni' needs the elastic constants (material= or E=, nu=) for "
-                                 "its stabilisation stiffness")
-            D = elastic_D(E, nu, axisymmetric)
-        points, weights, Phi, Bx, By, hoop, K_stab, volumes, info = _smoothed(
-            domain, nodes, shape_fn, opts["basis"] + 1, axisymmetric, alpha, D)
+    D = elastic_D(E, nu, axisymmetric) if E is not None and nu is not None else None
+    ex = get_scheme(integration).explicit(domain, nodes, shape_fn, opts, axisymmetric, D)
+    points, weights, Phi, Bx, By, hoop, K_stab, info = (ex.points, ex.weights, ex.Phi, ex.Bx, ex.By, ex.hoop,
+                                                        ex.K_stab, dict(ex.info))
+    volumes = ex.volumes if ex.volumes is not None else nodal_volumes(cell_geometry(domain, nodes), len(nodes),
+                                                                      axisymmetric)
     mass = volumes * (rho if rho is not None else 1.0)
     if lumping == "row_sum":
         mass = (rho if rho is not None else 1.0) * np.asarray(sp.csr_matrix(Phi).T @ np.asarray(weights, float)).ravel()
@@ -462,7 +212,7 @@ def block_average(ops: RKOperators, nodes: NodeSet, values: np.ndarray, r_max: f
     radius of the intersection), sum_L V_L v_L / sum_L V_L. Gauss: the points inside the block with
     their weights (at least the point nearest the corner)."""
     values = np.asarray(values, float)
-    if ops.integration != "gauss":
+    if get_scheme(ops.integration).nodal:
         import shapely
 
         polys, _ = voronoi_cells(nodes.points, nodes.domain)
@@ -673,10 +423,10 @@ def solve_explicit(ctx):
             traj = integrate(model, u0, v0, math.inf, t_end, constraints=constraints, probes=probes,
                              frames=ctx.scene.outputs.frames, adapt=cfl, external=load)
         t_run = time.perf_counter() - t0
-    for name in ("plasticity", "contact"):  # each declared effect's own seconds, out of the dynamics
-        if name in effects:
-            ctx.effects_ran[name] = ctx.effects_ran.get(name, 0.0) + model.timings[name]
-            ctx.effects_ran["dynamics"] -= model.timings[name]
+    for name, seconds in model.timings.items():  # the engine's timers of declared effects, out of the dynamics
+        if name in effects and name != "dynamics":
+            ctx.effects_ran[name] = ctx.effects_ran.get(name, 0.0) + seconds
+            ctx.effects_ran["dynamics"] -= seconds
     with ctx.phase("post"):
         d, vd = traj.u, traj.v
         u = S @ d
@@ -712,9 +462,10 @@ def solve_explicit(ctx):
             "operators": {k: v for k, v in ops.info.items() if isinstance(v, int | float | str)},
         })
         frames = [(t, {"u": S @ uu, "velocity": S @ vv}) for t, uu, vv in traj.frames]
-        if opts["integration"] == "mscni" and plasticity is not None and opts["stabilization"] > 0.05:
+        alpha = ops.info.get("stabilization", 0.0) if ops.K_stab is not None else 0.0
+        if plasticity is not None and alpha > 0.05:
             ctx.notes.append(
-                f"mscni: the sub-cell stabilisation is linear elastic (alpha E = {opts['stabilization'] * mat.E:.3g}) "
+                f"{opts['integration']}: the sub-cell stabilisation is linear elastic (alpha E = {alpha * mat.E:.3g}) "
                 "while the material flows plastically; on the Taylor bar alpha = 1 stiffens it badly (5 x 50: L_f "
                 "20.69 mm, R_f 5.16 mm against 21.49 / 7.33 with SCNI); alpha = 0.01 gives 21.49 / 7.25 mm at 10 x 100")
         ctx.notes.append(

@@ -14,12 +14,11 @@ is the same for all schemes: K = sum_ab D_ab E_a^T W E_b by sparse products.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import scipy.sparse as sp
 
 from ..context import RunContext
+from ..errors import SceneError
 from ..integration import get_scheme, schemes
 from ..integration.gauss import gauss_rule
 from ..integration.rule import IntegrationRule, Operators
@@ -28,7 +27,7 @@ from ..linalg import SPD_SOLVERS, spd_solve
 from ..methods import Method, register_method
 from ..schema import Option
 from ..solution import SmoothedGradient, Solution
-from .shape import RKShape, SingularMomentError, rk_shape_functions
+from .shape import SingularMomentError, shape_function_of
 
 __all__ = ["RKSolution", "solve", "assemble", "options", "label"]
 
@@ -190,21 +189,6 @@ def _solve_linear(K: sp.csr_matrix, f: np.ndarray, solver: str, points: np.ndarr
     return spd_solve(K, f, points, solver, info=info)
 
 
-def shape_function_of(opts: dict, nodes) -> Callable[[np.ndarray, bool], RKShape]:
-    """The run's shape functions as ``shape_fn(points, derivatives) -> RKShape``."""
-    h = nodes.spacing
-    if opts["support_kind"] == "nodal":
-        radius = opts["support"] * np.sqrt(nodes.volumes)
-    else:
-        radius = np.full(len(nodes), opts["support"] * h)
-    order, window_name = opts["basis"], opts["window"]
-
-    def shape_fn(x, derivatives):
-        return rk_shape_functions(x, nodes.points, radius, order, window_name, derivatives, scale=h)
-
-    return shape_fn
-
-
 def build_rule(opts: dict, problem, nodes, shape_fn) -> IntegrationRule:
     """The integration scheme's operators for these options (``meshverify.integration.SCHEMES``).
 
@@ -333,6 +317,38 @@ def options() -> dict[str, Option]:
     return out
 
 
+def _ball(dimension: int, r: float) -> float:
+    """Volume of the ball of radius r in 1, 2 or 3 dimensions (neighbours per point of a support r h)."""
+    return {1: 2 * r, 2: np.pi * r * r, 3: 4 / 3 * np.pi * r**3}[dimension]
+
+
+def footprint(opts: dict, dimension: int, n_nodes: float) -> tuple[float, float]:
+    """(integration points per node: the scheme's, neighbours per point: the support's ball)."""
+    scheme = schemes().get(opts.get("integration", "scni"))
+    points = scheme.points_per_node(opts, dimension, n_nodes) if scheme is not None else 1.0
+    return points, max(1.0, _ball(dimension, float(opts.get("support", 2.0))))
+
+
+def patch_row(opts: dict) -> dict:
+    """Patch-table columns: the scheme, its Gauss order and cell alignment where it has those keys."""
+    integration = opts.get("integration", "scni")
+    scheme = schemes().get(integration)
+    own = scheme.options if scheme is not None else {}
+    order = opts.get("order") if "order" in own else None
+    cells = ("misaligned" if opts.get("offset") else "aligned") if "offset" in own and "offset" in opts else None
+    return {"integration": integration, "order": order, "cells": cells,
+            "variant": integration + (f"-o{order}" if order else "")}
+
+
+def check(problem, options: dict, effects: dict) -> None:
+    """An explicit scene needs a scheme with an explicit form (``Scheme.explicit``)."""
+    if "dynamics" in effects and get_scheme(options["integration"]).explicit is None:
+        have = tuple(n for n, s in schemes().items() if s.explicit is not None)
+        raise SceneError("method.integration", options["integration"], have,
+                         "has no explicit form (its Scheme registers no explicit builder), so it cannot run "
+                         "with effects.dynamics")
+
+
 def label(opts: dict) -> str:
     """rkpm-scni, rkpm-gauss-o4, rkpm-gauss-o4-shift, rkpm-scni-q (quadratic basis)."""
     integration = opts.get("integration", "scni")
@@ -353,4 +369,10 @@ register_method(Method(
     free_operators=free_operators,
     order=lambda o: int(o["basis"]),
     label=label,
+    check=check,
+    footprint=footprint,
+    direct_solve=lambda opts, explicit: not explicit,
+    size_options=lambda opts: ("method.support",) + tuple(
+        f"method.{k}" for k in getattr(schemes().get(opts.get("integration", "scni")), "size_options", ())),
+    patch_row=patch_row,
 ))

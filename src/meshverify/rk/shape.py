@@ -20,6 +20,7 @@ the smallest support that works there. References: Liu, Jun & Zhang 1995; Chen, 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,7 +32,7 @@ from ..kernels import WINDOW_IDS as _WINDOW_IDS
 from ..kernels import window_scalar as _window
 from ..neighbors import PairList, find_pairs
 
-__all__ = ["monomial_exponents", "RKShape", "rk_shape_functions", "COND_LIMIT"]
+__all__ = ["monomial_exponents", "RKShape", "rk_shape_functions", "shape_function_of", "COND_LIMIT"]
 
 #: largest acceptable condition number of the (scaled) moment matrix
 COND_LIMIT = 1e10
@@ -40,16 +41,6 @@ COND_LIMIT = 1e10
 def monomial_exponents(order: int) -> np.ndarray:
     """Exponents (nb, 2) of the 2D monomials of total degree <= order, by degree then x-power."""
     return np.array([(p - j, j) for p in range(order + 1) for j in range(p + 1)], dtype=int)
-
-
-def _basis(d: np.ndarray, exps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """H(d) (k, nb) and dH/dd (k, nb, 2) for scaled offsets d (k, 2)."""
-    dx, dy = d[:, 0:1], d[:, 1:2]
-    ax, ay = exps[:, 0][None, :], exps[:, 1][None, :]
-    H = dx**ax * dy**ay
-    Hx = np.where(ax > 0, ax * dx ** np.maximum(ax - 1, 0), 0.0) * dy**ay
-    Hy = dx**ax * np.where(ay > 0, ay * dy ** np.maximum(ay - 1, 0), 0.0)
-    return H, np.stack([Hx, Hy], axis=2)
 
 
 @dataclass(frozen=True)
@@ -337,3 +328,18 @@ def _raise_singular(points, nodes, a, i, count, cond, order, window_name, s) -> 
         f"{count} neighbours within the support (order {order} needs at least {need} in general "
         f"position), condition number {cond:.3g} > {COND_LIMIT:.0e}",
         smallest_working_support(points, nodes, a, order, window_name, s))
+
+
+def shape_function_of(opts: dict, nodes) -> Callable[[np.ndarray, bool], RKShape]:
+    """The run's shape functions as ``shape_fn(points, derivatives) -> RKShape``."""
+    h = nodes.spacing
+    if opts["support_kind"] == "nodal":
+        radius = opts["support"] * np.sqrt(nodes.volumes)
+    else:
+        radius = np.full(len(nodes), opts["support"] * h)
+    order, window_name = opts["basis"], opts["window"]
+
+    def shape_fn(x, derivatives):
+        return rk_shape_functions(x, nodes.points, radius, order, window_name, derivatives, scale=h)
+
+    return shape_fn

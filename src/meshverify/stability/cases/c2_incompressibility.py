@@ -27,7 +27,7 @@ import math
 from collections.abc import Sequence
 
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
-from ._common import error_of, find, label_of, quantity_of, ratio_judgement, usable
+from ._common import error_of, find, label_of, quantity_of, ratio_judgement, rk_methods, usable
 
 EASY_NU = 0.3
 BOUND = 3.0
@@ -35,13 +35,13 @@ FLOOR = 1e-3
 LEVELS = (0.49, 0.499, 0.4999)
 QUICK = (0.49, 0.499)
 
-METHODS: tuple[dict, ...] = (
-    {"name": "fem", "element": "P1"}, {"name": "fem", "element": "Q1"},
-    {"name": "fem", "element": "P2"}, {"name": "fem", "element": "Q2"},
-    *({"name": "rkpm", "integration": integ, "basis": basis, "support": support,
-       "label": f"rkpm-{integ}{'-q' if basis == 2 else ''}-a{support:g}"}
-      for integ in ("gauss", "scni", "mscni") for basis in (1, 2) for support in (2.0, 3.0)),
-)
+def _methods() -> list[dict]:
+    """The four FEM elements and RKPM with every scheme that passes the patch test (locking is a
+    question for a consistent scheme), linear and quadratic basis, supports 2 and 3."""
+    return [{"name": "fem", "element": e} for e in ("P1", "Q1", "P2", "Q2")] + [
+        {**m, "basis": basis, "support": support,
+         "label": f"rkpm-{m['integration']}{'-q' if basis == 2 else ''}-a{support:g}"}
+        for m in rk_methods(consistent_only=True) for basis in (1, 2) for support in (2.0, 3.0)]
 
 
 def _label(m: dict) -> str:
@@ -67,7 +67,7 @@ def expand_cooks(levels: Sequence[float], quick: bool) -> list[CaseRun]:
     h = COOKS_H_QUICK if quick else COOKS_H
     runs = []
     for nu in (EASY_NU, *levels):
-        for m in METHODS:
+        for m in _methods():
             runs.append(CaseRun(_label(m), nu, _cooks(nu, _method(m), h), role="test" if nu != EASY_NU else "baseline",
                                 budget=120.0))
         for element in (REF_ELEMENTS_QUICK if quick else REF_ELEMENTS):
@@ -121,7 +121,7 @@ def _beam(nu: float, method: dict) -> dict:
 
 def expand_beam(levels: Sequence[float], quick: bool) -> list[CaseRun]:
     return [CaseRun(_label(m), nu, _beam(nu, _method(m)), role="test" if nu != EASY_NU else "baseline", budget=120.0)
-            for nu in (EASY_NU, *levels) for m in METHODS]
+            for nu in (EASY_NU, *levels) for m in _methods()]
 
 
 def judge_beam(o: Outcome, outcomes: list[Outcome]) -> Judgement:

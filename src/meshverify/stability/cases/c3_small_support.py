@@ -19,13 +19,13 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 
+from ...integration import schemes
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
 from ._common import error_of, find, ratio_judgement, usable
 
 BOUND = 3.0
 LEVELS = (1.05, 1.2, 1.5, 2.0, 2.5, 3.0)
 QUICK = (1.05, 2.0)  # not the mildest two: the quick suite must reach the diagnosis
-INTEGRATIONS = ("gauss", "dni", "scni", "mscni")
 SPACING, SPACING_QUICK = 0.25, 0.5
 ROUNDS = 3
 _SUGGESTION = re.compile(r"method\.support x ([0-9.]+)")
@@ -44,7 +44,7 @@ def _scene(integration: str, basis: int, support: float, quick: bool) -> dict:
 
 def expand(levels: Sequence[float], quick: bool) -> list[CaseRun]:
     runs = []
-    for integration in INTEGRATIONS:
+    for integration in schemes():  # every registered scheme
         for basis in (1, 2):
             meta = {"integration": integration, "basis": basis, "quick": quick}
             for s in levels:

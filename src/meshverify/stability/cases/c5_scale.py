@@ -19,7 +19,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
-from ._common import error_of, find, label_of, usable
+from ._common import error_of, find, label_of, rk_methods, usable
 
 TOL = 1e-8
 #: a relative error e changes by about (round-off of u) / |u| under scaling, so an accurate method
@@ -28,10 +28,10 @@ ROUNDOFF = 1e-12
 NORMS = ("l2", "h1", "energy")
 LEVELS = ("E,P x 1e-6", "E,P x 1e6", "L x 1e-3", "L x 1e3")
 QUICK = ("E,P x 1e-6", "E,P x 1e6")
-METHODS = ({"name": "fem", "element": "P1"}, {"name": "fem", "element": "P2"},
-           {"name": "rkpm", "integration": "gauss"}, {"name": "rkpm", "integration": "dni"},
-           {"name": "rkpm", "integration": "scni"}, {"name": "rkpm", "integration": "mscni"},
-           {"name": "rkpm", "integration": "scni", "basis": 2, "support": 3.0})
+def _methods() -> list[dict]:
+    """FEM P1, P2, RKPM with every registered scheme, and the default scheme with the quadratic basis."""
+    return [{"name": "fem", "element": "P1"}, {"name": "fem", "element": "P2"}, *rk_methods(),
+            {"name": "rkpm", "basis": 2, "support": 3.0}]
 E, P, L, D, H = 3.0e7, 1000.0, 48.0, 12.0, 2.0
 
 
@@ -51,7 +51,7 @@ def _scene(method: dict, level: str | None) -> dict:
 
 def expand(levels: Sequence[str], quick: bool) -> list[CaseRun]:
     runs = []
-    for m in METHODS:
+    for m in _methods():
         runs.append(CaseRun(label_of(m), "x 1", _scene(m, None), role="baseline", budget=120.0))
         runs += [CaseRun(label_of(m), lv, _scene(m, lv), budget=120.0) for lv in levels]
     return runs

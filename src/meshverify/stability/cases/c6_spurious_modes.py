@@ -18,14 +18,12 @@ import math
 from collections.abc import Sequence
 
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
-from ._common import find, label_of, usable
+from ._common import find, label_of, rk_methods, usable
 
 SLOPE_BOUND = 0.5
 H0 = 0.2
 LEVELS = (0.1, 0.05, 0.025)
 QUICK = (0.1, 0.05)
-METHODS = tuple({"name": "rkpm", "integration": i, "support": 2.0, **({"order": 4} if i == "gauss" else {})}
-                for i in ("gauss", "dni", "scni", "mscni"))
 
 
 def _scene(method: dict, h: float) -> dict:
@@ -34,7 +32,7 @@ def _scene(method: dict, h: float) -> dict:
 
 def expand(levels: Sequence[float], quick: bool) -> list[CaseRun]:
     runs = []
-    for m in METHODS:
+    for m in rk_methods(support=2.0):
         runs.append(CaseRun(label_of(m), H0, _scene(m, H0), role="baseline", kind="modes", budget=300.0))
         runs += [CaseRun(label_of(m), float(h), _scene(m, h), kind="modes", budget=300.0) for h in levels]
     return runs

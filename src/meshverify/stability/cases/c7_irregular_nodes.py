@@ -19,15 +19,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
-from ._common import error_of, find, label_of, ratio_judgement, usable
+from ._common import error_of, find, label_of, ratio_judgement, rk_methods, usable
 
 LEVELS = (0.1, 0.3, 0.45, "random")
 QUICK = (0.1, 0.3)
 BOUND = 3.0
 PATCH_TOL = 1e-10
-METHODS = ({"name": "fem", "element": "P1"}, {"name": "fem", "element": "P2"},
-           {"name": "rkpm", "integration": "gauss"}, {"name": "rkpm", "integration": "dni"},
-           {"name": "rkpm", "integration": "scni"}, {"name": "rkpm", "integration": "mscni"})
+def _methods() -> list[dict]:
+    """FEM P1, P2 and RKPM with every registered scheme."""
+    return [{"name": "fem", "element": "P1"}, {"name": "fem", "element": "P2"}, *rk_methods()]
 PROBLEMS = {"irregular_patch": ("patch_linear", 0.125, ["l2", "max_abs"]),
             "irregular_poisson": ("poisson_nonsym", 0.1, ["l2", "energy"]),
             "irregular_elasticity": ("timoshenko_beam", 2.0, ["l2", "energy"])}
@@ -46,7 +46,7 @@ def _expander(case: str):
 
     def expand(levels: Sequence, quick: bool) -> list[CaseRun]:
         runs = []
-        for m in METHODS:
+        for m in _methods():
             def scene(level, m=m):
                 return {"problem": {"name": problem}, "method": dict(m), "nodes": _nodes(level, h),
                         "outputs": {"vtu": False, "norms": norms}}

@@ -17,18 +17,18 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
-from ._common import error_of, find, label_of, ratio_judgement, usable
+from ._common import error_of, find, label_of, ratio_judgement, rk_methods, usable
 
 LEVELS = (20, 100)
 QUICK = (20,)
 BASE = 4
 BOUND = 3.0
 D, H = 12.0, 3.0
-METHODS = ({"name": "fem", "element": "P1"}, {"name": "fem", "element": "Q1"},
-           {"name": "fem", "element": "P2"}, {"name": "fem", "element": "Q2"},
-           {"name": "rkpm", "integration": "gauss"}, {"name": "rkpm", "integration": "scni"},
-           {"name": "rkpm", "integration": "mscni"},
-           {"name": "rkpm", "integration": "scni", "basis": 2, "support": 3.0})
+def _methods() -> list[dict]:
+    """The four FEM elements, RKPM with every scheme that passes the patch test (a scheme that does
+    not is wrong on the stocky beam already), and the default scheme with the quadratic basis."""
+    return [{"name": "fem", "element": e} for e in ("P1", "Q1", "P2", "Q2")] + [
+        *rk_methods(consistent_only=True), {"name": "rkpm", "basis": 2, "support": 3.0}]
 
 
 def _scene(m: dict, ratio: int) -> dict:
@@ -40,7 +40,7 @@ def _scene(m: dict, ratio: int) -> dict:
 
 def expand(levels: Sequence[int], quick: bool) -> list[CaseRun]:
     runs = []
-    for m in METHODS:
+    for m in _methods():
         runs.append(CaseRun(label_of(m), BASE, _scene(m, BASE), role="baseline", budget=120.0))
         runs += [CaseRun(label_of(m), int(r), _scene(m, int(r)), budget=300.0) for r in levels]
     return runs

@@ -27,15 +27,13 @@ import math
 from collections.abc import Sequence
 
 from ..registry import Case, CaseRun, Judgement, Outcome, register_case
-from ._common import find, label_of, quantity_of, usable
+from ._common import find, label_of, quantity_of, rk_methods, usable
 
 LEVELS = (0.1, 0.3, 0.45)
 QUICK = (0.1, 0.3)
 L_BOUND, R_BOUND = 0.01, 0.03
 SPACING = 0.64e-3
-METHODS = ({"name": "rkpm", "integration": "dni"}, {"name": "rkpm", "integration": "scni"},
-           {"name": "rkpm", "integration": "mscni", "stabilization": 0.01},
-           {"name": "rkpm", "integration": "gauss", "order": 2})
+
 EFFECTS = {"dynamics": {"cfl": 0.9}, "plasticity": {"yield_stress": 0.4e9, "hardening": 0.1e9},
            "contact": {"point": [0.0, 0.0], "normal": [0.0, 1.0]}}
 
@@ -49,7 +47,7 @@ def _scene(m: dict, jitter: float | None) -> dict:
 
 def expand(levels: Sequence[float], quick: bool) -> list[CaseRun]:
     runs = []
-    for m in METHODS:
+    for m in rk_methods(explicit=True):  # every scheme with an explicit form, with its bench options
         label = label_of(m)
         runs.append(CaseRun(label, 0.0, _scene(m, None), role="baseline", budget=600.0, tag="grid"))
         runs += [CaseRun(label, float(j), _scene(m, float(j)), budget=600.0) for j in levels]
