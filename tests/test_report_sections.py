@@ -143,7 +143,7 @@ def test_cost_report_opens_with_time_and_memory_to_each_accuracy(rendered: dict)
     for setting in settings:
         head = md.split(f"### Headline: what each accuracy costs ({setting})")[1].split("\n\n![")[0]
         assert "| t_solution to 1.00e-04 [s] | x fastest | memory to 1.00e-04 [MB] |" in head
-        rows = [line.split(" | ") for line in head.splitlines() if line.startswith("| fem-") or line.startswith("| rkpm-")]
+        rows = [line.split(" | ") for line in head.splitlines() if line.startswith(("| fem-", "| rkpm-"))]
         assert len(rows) == 7 and all(setting.split(",")[0] in r[0] for r in rows)
         for k in range(3):  # each level: the fastest label of this setting that reaches it has ratio 1.00
             ratios = [r[2 + 3 * k] for r in rows if r[2 + 3 * k] != "-"]

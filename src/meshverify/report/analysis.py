@@ -1,4 +1,5 @@
-"""Numbers behind the report: convergence slopes, time to reach an error, Pareto fronts, phase splits.
+"""Numbers behind the report: convergence slopes, time to reach an error, Pareto fronts, Richardson
+extrapolation, phase splits.
 
 Pure numpy/pandas on the results table a study wrote (one row per run); nothing here plots or solves.
 Every table function returns a :class:`pandas.DataFrame` holding floats (NaN where a number cannot be
@@ -7,6 +8,7 @@ computed) so that tests and the lead's code can check values before they are for
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -26,6 +28,7 @@ __all__ = [
     "cost_table",
     "phase_table",
     "finest_rows",
+    "richardson",
 ]
 
 #: phases drawn in the time split (the rest of t_total is shown as "other")
@@ -113,6 +116,28 @@ def pareto_front(times: Sequence[float], errors: Sequence[float]) -> np.ndarray:
         strict = (t[idx] < t[i]) | (e[idx] < e[i])
         mask[i] = not np.any(le & strict)
     return mask
+
+
+def richardson(h: Sequence[float], q: Sequence[float]) -> tuple[float, float]:
+    """Observed order p and extrapolated value q_inf from the three finest levels of a quantity
+    (h1 > h2 > h3 with a constant ratio r = h1/h2 = h2/h3; Roache 1998, sec. 5.4):
+
+        p = ln(|q1 - q2| / |q2 - q3|) / ln r,     q_inf = q3 + (q3 - q2) / (r^p - 1)
+
+    Returns (nan, nan) when the levels are not in constant ratio (within 1 %), the differences do
+    not shrink monotonically (oscillating or stagnant convergence) or a difference is zero."""
+    h, q = np.asarray(h, float), np.asarray(q, float)
+    if len(h) < 3 or not np.all(np.isfinite(q[-3:])):
+        return math.nan, math.nan
+    (h1, h2, h3), (q1, q2, q3) = h[-3:], q[-3:]
+    r = h1 / h2
+    if not (r > 1.0 and abs(h2 / h3 / r - 1.0) < 0.01):
+        return math.nan, math.nan
+    d12, d23 = q1 - q2, q2 - q3
+    if d12 == 0.0 or d23 == 0.0 or np.sign(d12) != np.sign(d23) or abs(d23) >= abs(d12):
+        return math.nan, math.nan
+    p = math.log(abs(d12) / abs(d23)) / math.log(r)
+    return p, q3 + (q3 - q2) / (r**p - 1.0)
 
 
 # ---- tables on the results DataFrame --------------------------------------------------------------

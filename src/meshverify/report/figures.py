@@ -304,7 +304,7 @@ def probe_figure(
     reference: tuple[str, np.ndarray, np.ndarray] | None = None,
 ) -> Path:
     """Time history of one probe of explicit runs. ``panels[curve] = [(run name, t, values), ...]``.
-    ``reference``: (name, t, values) of the FEM reference's finest run, drawn grey and dashed in the
+    ``reference``: (name, t, values) of the reference method's finest run, drawn grey and dashed in the
     panel of every other curve, so each method is read against the reference transient.
 
     When every curve has a single run, all runs share one axes (one colour per curve); otherwise one
