@@ -1,8 +1,11 @@
-"""The shipped study reports are current for the code (issue 11, item 1): every run under
-reports/<study>/ was computed by the source installed here (``meshverify report --check`` shows the
-same, with the library versions too), so a code change without regenerating the reports cannot
-land unnoticed. The library versions are not asserted: a clean CI install may resolve a newer
-numpy or scipy than the machine that computed the reports (the records name theirs)."""
+"""The shipped reports are current for the code (issue 11, item 1; issue 22, item 5): every run under
+reports/<study>/ carries the hash of the modules that compute a run of its scene under the source
+installed here (``meshverify.fingerprint.code_fingerprint(scene, kind)``), and every verdict of
+reports/hard_cases/ the hash of its judge's modules and of its runs' (``meshverify report --check``
+shows the same, with the library versions too), so a code change that can change a shipped number
+cannot land without regenerating the report that holds it. The library versions are not asserted: a
+clean CI install may resolve a newer numpy or scipy than the machine that computed the reports (the
+records name theirs)."""
 
 from __future__ import annotations
 
@@ -13,8 +16,10 @@ import pandas as pd
 import pytest
 
 from meshverify.fingerprint import code_fingerprint
+from meshverify.stability.suite import stale_verdicts
 
 ROOT = Path(__file__).parent.parent
+HARD_CASES = ROOT / "reports" / "hard_cases"
 STUDY_REPORTS = sorted(p.parent for p in (ROOT / "reports").glob("*/study.json")
                        if (ROOT / "studies" / f"{p.parent.name}.toml").is_file())
 
@@ -25,15 +30,23 @@ def test_every_shipped_study_has_its_report():
 
 @pytest.mark.parametrize("folder", STUDY_REPORTS, ids=[p.name for p in STUDY_REPORTS])
 def test_shipped_report_was_computed_by_this_source(folder):
-    source = code_fingerprint()["code"]
+    kind = json.loads((folder / "study.json").read_text()).get("kind", "run")
     runs = pd.read_parquet(folder / "results.parquet")["run_id"]
     stale = []
     for run_id in runs:
         record = json.loads((folder / "runs" / str(run_id) / "result.json").read_text())
-        if (record.get("code") or {}).get("code") != source:
+        if (record.get("code") or {}).get("code") != code_fingerprint(record["scene"], kind)["code"]:
             stale.append(str(run_id))
     assert not stale, (f"{folder.name}: {len(stale)} of {len(runs)} runs were computed by other source; regenerate "
                        f"with `meshverify study studies/{folder.name}.toml --out reports/{folder.name}`")
+
+
+def test_shipped_hard_case_report_was_decided_by_this_source():
+    res = stale_verdicts(HARD_CASES, libraries=False)
+    assert res["current"] and not res["stale"], (
+        f"hard_cases: {len(res['stale'])} of {len(res['stale']) + len(res['current'])} verdicts were decided by "
+        f"other source (first: {res['stale'][0] if res['stale'] else None}); regenerate with "
+        "`meshverify stability --out reports/hard_cases --jobs 2`")
 
 
 COST = ROOT / "reports" / "cost_of_accuracy" / "results.parquet"

@@ -7,18 +7,21 @@ the study machinery, cached in tmp_path) and judges them with the case's own cri
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 
 import numpy as np
 import pytest
 
+from meshverify.fingerprint import key_of
 from meshverify.methods import _METHODS, Method, get_method, register_method
 from meshverify.solution import ParticleSolution, Solution
 from meshverify.stability import available_cases, get_case
 from meshverify.stability.cases import c2_incompressibility as inc
 from meshverify.stability.cases import c3_small_support as sup
 from meshverify.stability.registry import CaseRun
-from meshverify.stability.suite import execute, verdict_rows
+from meshverify.stability.suite import execute, judge_source, run_suite, verdict_rows
 from meshverify.stability.verdict import nonfinite_paths, screen
 
 
@@ -108,6 +111,7 @@ def broken_methods():
 
     def ignore_step(ctx):
         """'Integrates' at 5x the stable step with no monitor: finite, status ok, the energy blown up."""
+        ctx.effects_ran["dynamics"] = 0.0  # it ran the declared dynamics, badly
         x = np.linspace(0.005, 0.995, 100)[:, None]
         t = np.linspace(0.0, 0.968, 12)
         energy = 1e-7 * 25.0 ** np.arange(12)  # the top mode grows ~ (omega dt)^2 per step
@@ -140,6 +144,37 @@ def test_a_method_ignoring_the_time_step_limit_is_fail(tmp_path, broken_methods)
     rows = _run("explicit_cfl", [CaseRun("broken-step", 0.5, scene)], tmp_path)
     row = rows[("broken-step", "0.5", "")]
     assert row["verdict"] == "FAIL" and "blow-up not stopped" in row["message"], row["message"]
+
+
+# ---- what decided a verdict: its fingerprint, and the suite folder for report --check -----------
+
+def test_a_verdict_names_the_runs_its_judge_read_and_hashes_them_with_the_judge(tmp_path):
+    case = get_case("scale")
+    runs = [r for r in case.expand(("E,P x 1e-6",), True) if r.label == "fem-P1"]
+    outcomes = execute(runs, tmp_path)
+    [row] = verdict_rows(case, outcomes)
+    test, base = (next(o for o in outcomes if o.run.role == role) for role in ("test", "baseline"))
+    assert json.loads(row["inputs"]) == [{"kind": "run", "run": test.run_dir}, {"kind": "run", "run": base.run_dir}]
+    assert row["judge"] == judge_source(case) and row["code"] == key_of(row["source"])
+    codes = "|".join(sorted({o.record["code"]["code"] for o in (test, base)}))
+    assert row["source"] == hashlib.sha256(f"judge={row['judge']}|{codes}".encode()).hexdigest()[:16]
+
+    cfl = get_case("explicit_cfl")  # a judge that reads no other run; a scene refused at load
+    rows = {r["level"]: r for r in verdict_rows(cfl, execute([r for r in cfl.expand((0.5, 1.5), True)
+                                                               if r.label == "pd-bond"], tmp_path))}
+    assert [i["run"] for i in json.loads(rows["0.5"]["inputs"])] == [rows["0.5"]["run_dir"]]
+    [refused] = json.loads(rows["1.5"]["inputs"])
+    assert rows["1.5"]["verdict"] == "DIAGNOSED" and refused["kind"] == "run" and "run" not in refused
+    assert refused["scene"]["effects"]["dynamics"]["cfl"] == 1.5
+
+
+def test_report_renders_and_checks_a_suite_folder(tmp_path, cli):
+    table = run_suite(tmp_path, cases=["explicit_cfl"], methods=["pd-bond"], quick=True, progress=False,
+                      log=lambda s: None)
+    code, out, _ = cli("report", tmp_path, "--check")
+    assert code == 0 and f"{len(table)} verdicts current, 0 stale" in out and len(table) == 2
+    code, out, _ = cli("report", tmp_path)
+    assert code == 0 and (tmp_path / "report.md").is_file() and "index.html" in out
 
 
 # ---- near-incompressibility: locking factors on plane-strain Cook's ----------------------------

@@ -21,11 +21,13 @@ A study file (TOML)::
     "rkpm-scni" = { l2 = 2.0, h1 = 1.0 }
 
 Runs = methods x product x zip. Each run is named by sha256 of its validated scene; its record
-lives in ``DIR/runs/<key>/result.json`` (written atomically) with the fingerprint of the code and
-libraries that computed it (``meshverify.fingerprint``). A record is reused only when that
-fingerprint is the installed one, so a study that is interrupted resumes where it stopped, a
-code change recomputes what it may have changed (in place), and ``stale_runs`` / ``meshverify
-report --check DIR`` tell whether a folder is current. Failed runs are retried on the next run;
+lives in ``DIR/runs/<key>/result.json`` (written atomically) with the fingerprint of the modules
+and libraries that computed it (``meshverify.fingerprint.code_fingerprint(scene, kind)``: the import
+closure of the runner, the scene's method, problem, integration scheme and effects). A record is
+reused only when it carries the fingerprint its own scene has under the installed code, so a study
+that is interrupted resumes where it stopped, a code change recomputes the runs it may have
+changed (in place) and no other, and ``stale_runs`` / ``meshverify report --check DIR`` tell
+whether a folder is current. Failed runs are retried on the next run;
 one failing run records its status and error and never stops the others.
 """
 
@@ -51,7 +53,7 @@ import numpy as np
 
 from . import __version__
 from .errors import MeshverifyError, SceneError
-from .fingerprint import code_fingerprint, fingerprint_key
+from .fingerprint import code_fingerprint, dependencies, difference
 from .loader import read_toml, resolve_paths, scene_from_dict
 from .schema import Option, check_unknown_keys, validate_table
 
@@ -339,6 +341,9 @@ def run_one(kind: str, run: Run, run_dir: str, repeat: int = 1) -> dict[str, Any
 
 
 def _run_one(kind: str, run: Run, out: Path, t0: float, repeat: int = 1) -> dict[str, Any]:
+    # what computes this kind of run of this scene: a patch run is also scored by patch.py, a modes
+    # analysis is modes.py and not the runner; stamped on every record this function writes
+    code = code_fingerprint(run.scene, kind)
     try:
         scene = scene_from_dict(run.scene)
         if kind == "modes":
@@ -350,21 +355,21 @@ def _run_one(kind: str, run: Run, out: Path, t0: float, repeat: int = 1) -> dict
             plot_mode(result, out / "lowest_mode.png")
             result["status"] = "ok"
             record = {k: v for k, v in result.items() if k not in ("lowest_mode", "nodes")}
-            record.update(mode_png=str(out.name) + "/lowest_mode.png", version=__version__, code=code_fingerprint())
+            record.update(mode_png=str(out.name) + "/lowest_mode.png", version=__version__, code=code)
             _write_json(out / "result.json", record)
         else:
             warmed = _warm_up(run.label, scene) if kind == "run" else False
             record = _timed(scene, out, repeat if kind == "run" else 1)
             record.setdefault("cost", {})["warm"] = warmed
-            if kind == "run":
-                _write_json(out / "result.json", record)
-            if kind == "patch" and record["status"] == "ok":
+            record["code"] = code
+            if kind == "patch":
                 from .patch import score_patch
 
-                _write_json(out / "result.json", score_patch(record, run.scene))
+                record = score_patch(record, run.scene)
+            _write_json(out / "result.json", record)
     except Exception as exc:  # noqa: BLE001 - recorded, the study goes on
         record = {"scene": run.scene, "status": "failed", "error": f"{type(exc).__name__}: {exc}",
-                  "timings": {"total": time.perf_counter() - t0}, "version": __version__, "code": code_fingerprint()}
+                  "timings": {"total": time.perf_counter() - t0}, "version": __version__, "code": code}
         _write_json(out / "result.json", record)
     return record
 
@@ -428,11 +433,17 @@ def _read_record(run_dir: Path) -> dict[str, Any] | None:
     return record
 
 
-def _cached(run_dir: Path, retry_failed: bool = True) -> dict[str, Any] | None:
-    """The run's record when it was computed by the installed code (its fingerprint matches) and,
-    with ``retry_failed``, did not fail (a failed run is retried on the next run of the study)."""
+def _current(record: dict[str, Any], kind: str) -> bool:
+    """Whether ``record`` (well-formed) carries the fingerprint that a run of its own scene has under
+    the installed code and libraries (computed from the scene, without running it)."""
+    return record["code"].get("key") == code_fingerprint(record["scene"], kind)["key"]
+
+
+def _cached(run_dir: Path, kind: str, retry_failed: bool = True) -> dict[str, Any] | None:
+    """The run's record when it was computed by the installed code (``_current``) and, with
+    ``retry_failed``, did not fail (a failed run is retried on the next run of the study)."""
     record = _read_record(run_dir)
-    if record is None or record["code"].get("key") != fingerprint_key():
+    if record is None or not _current(record, kind):
         return None
     if retry_failed and record["status"] != "ok":
         return None
@@ -441,26 +452,31 @@ def _cached(run_dir: Path, retry_failed: bool = True) -> dict[str, Any] | None:
 
 def stale_runs(folder: str | Path) -> dict[str, Any]:
     """Which runs of a study folder are current for the installed code: {"current": [...],
-    "stale": [(run_id, why), ...], "code": the current fingerprint}. A run is stale when its record
-    is missing or malformed, or was computed by other code or library versions."""
+    "stale": [(run_id, why), ...], "dependencies": the installed versions}. A run is stale when its
+    record is missing or malformed, or does not carry the fingerprint of its own scene (of the
+    study's kind) under the installed code and libraries; the table is stale when a row's ``code``
+    is not its record's."""
     import pandas as pd
 
     folder = Path(folder)
     table = pd.read_parquet(folder / "results.parquet")
-    key = fingerprint_key()
-    current, stale = [], []
+    kind = json.loads((folder / "study.json").read_text()).get("kind", "run")
+    current, stale, keys = [], [], {}
     for run_id in table["run_id"]:
         record = _read_record(folder / "runs" / str(run_id))
         if record is None:
             stale.append((str(run_id), "no well-formed result.json"))
-        elif record["code"].get("key") != key:
-            stale.append((str(run_id), f"computed by code {record['code'].get('code')} "
-                                        f"(dependencies {record['code'].get('dependencies')})"))
+            continue
+        expected = code_fingerprint(record["scene"], kind)
+        if record["code"].get("key") != expected["key"]:
+            stale.append((str(run_id), difference(record["code"], expected)))
         else:
             current.append(str(run_id))
-    if "code" in table.columns and not stale and set(table["code"].dropna()) != {key}:
+            keys[str(run_id)] = expected["key"]
+    if "code" in table.columns and not stale and \
+            any(keys[str(r)] != c for r, c in zip(table["run_id"], table["code"], strict=True)):
         stale.append(("results.parquet", "the table was written from other runs: re-render it"))
-    return {"current": current, "stale": stale, "code": code_fingerprint()}
+    return {"current": current, "stale": stale, "dependencies": dependencies()}
 
 
 def run_study(
@@ -487,7 +503,7 @@ def run_study(
     (out / "runs").mkdir(parents=True, exist_ok=True)
     todo, records = [], {}
     for run in study.runs:
-        cached = None if force else _cached(out / "runs" / run.key, retry_failed)
+        cached = None if force else _cached(out / "runs" / run.key, study.kind, retry_failed)
         if cached is not None and study.kind == "run" and (cached.get("cost") or {}).get("repeat", 1) != study.repeat:
             cached = None  # timed with another number of repeats
         if cached is not None:
@@ -522,7 +538,7 @@ def run_study(
 _MAX_BREAKS = 2
 
 
-def _dead_worker_record(run: Run, exitcode: int | None) -> dict[str, Any]:
+def _dead_worker_record(run: Run, kind: str, exitcode: int | None) -> dict[str, Any]:
     """The failed record of a run whose worker process died under it (killed by a signal: the
     out-of-memory killer sends SIGKILL)."""
     import signal
@@ -540,7 +556,7 @@ def _dead_worker_record(run: Run, exitcode: int | None) -> dict[str, Any]:
         if exitcode == -9 else ""
     return {"scene": run.scene, "status": "failed", "error": f"WorkerDied: the worker process running this run "
             f"{how}{hint}; the study went on with a new worker pool", "timings": {}, "version": __version__,
-            "code": code_fingerprint()}
+            "code": code_fingerprint(run.scene, kind)}
 
 
 def _run_pool(study: Study, todo: list[Run], out: Path, jobs: int, done: Callable) -> None:
@@ -584,7 +600,7 @@ def _run_pool(study: Study, todo: list[Run], out: Path, jobs: int, done: Callabl
         remaining = []
         for r in left:
             record = _read_record(out / "runs" / r.key)
-            if record is not None and record["code"].get("key") == fingerprint_key() and \
+            if record is not None and _current(record, study.kind) and \
                     not (out / "runs" / r.key / ".worker").exists():
                 done(r, record)  # it finished just before the pool broke
                 continue
@@ -597,7 +613,7 @@ def _run_pool(study: Study, todo: list[Run], out: Path, jobs: int, done: Callabl
             if code in (None, 0, -15) and breaks[r.key] < _MAX_BREAKS:  # stopped beside the dead one
                 remaining.append(r)
                 continue
-            record = _dead_worker_record(r, code)
+            record = _dead_worker_record(r, study.kind, code)
             _write_json(out / "runs" / r.key / "result.json", record)
             (out / "runs" / r.key / ".worker").unlink(missing_ok=True)
             done(r, record)

@@ -13,6 +13,16 @@ Folders::
 
 A scene the loader refuses is not run: its verdict is DIAGNOSED at load with the loader's message.
 Scenes that two cases share (the same validated scene) run once.
+
+Every verdict carries the fingerprint of what decided it (``verdict_rows``): ``judge``, the source
+hash of the judge's modules (the case's module and what it imports of the suite: ``_common``,
+``registry``, ``verdict``, ``suite``; ``fingerprint.SCOPES["judge"]``), ``inputs``, the runs whose
+records it read (its own test run, and the baselines and references the criterion looked at: the
+judge sees the outcomes through ``_Watched``, which notes each record it reads; a scene refused at
+load is an input by its scene), ``source`` = sha256 of the judge's hash and the inputs' code hashes,
+and ``code``, its key with the library versions. ``stale_verdicts`` checks a folder against the
+installed code from these columns alone, without running anything (``meshverify report --check
+DIR``).
 """
 
 from __future__ import annotations
@@ -29,10 +39,11 @@ from typing import Any
 
 from .. import __version__
 from ..errors import MeshverifyError, SceneError
+from ..fingerprint import code_fingerprint, dependencies, difference, key_of, source_hash
 from .registry import Case, CaseRun, Outcome, available_cases, get_case
 from .verdict import VERDICTS, classify
 
-__all__ = ["select_cases", "run_suite", "verdict_rows", "execute"]
+__all__ = ["select_cases", "run_suite", "verdict_rows", "execute", "judge_source", "stale_verdicts"]
 
 #: rounds of follow-up runs at most (a run derived from a run derived from ...)
 _MAX_ROUNDS = 5
@@ -72,7 +83,7 @@ def execute(runs: list[CaseRun], out: Path, jobs: int = 1, scheduler: str | None
         try:
             canon = scene_from_dict(scene).to_dict()
         except SceneError as exc:
-            outcomes[i] = Outcome(r, {"status": "refused", "error": str(exc), "version": __version__})
+            outcomes[i] = Outcome(r, {"status": "refused", "error": str(exc), "version": __version__, "scene": scene})
             continue
         ident = (r.kind, json.dumps(canon, sort_keys=True, default=str))
         unique.setdefault(ident, []).append(i)
@@ -114,13 +125,54 @@ def _level_str(level: Any) -> str:
     return level if isinstance(level, str) else json.dumps(level)
 
 
+def judge_source(case: Case, roots: Sequence[Path] | None = None) -> str:
+    """The source hash of the modules that judge ``case`` (under ``roots``, default the installed
+    packages): its judge's module and the suite's own modules it imports, with ``verdict``,
+    ``registry`` and ``suite`` (``fingerprint.SCOPES["judge"]``)."""
+    entries = (case.judge.__module__, f"{__package__}.verdict", f"{__package__}.registry", __name__)
+    return source_hash(entries, roots, scope="judge")[0]
+
+
+class _Watched:
+    """An Outcome as the judge sees it: every read of its ``record`` is noted in ``read``, so a
+    verdict knows which runs decided it."""
+
+    def __init__(self, outcome: Outcome, read: list[Outcome]):
+        self._outcome, self._read = outcome, read
+
+    def __getattr__(self, name: str) -> Any:
+        if name == "record":
+            self._read.append(self._outcome)
+        return getattr(self._outcome, name)
+
+
+def _input(o: Outcome) -> dict[str, Any]:
+    """A verdict's input: a run by its folder (relative to the suite's), a refused scene by itself."""
+    return {"kind": o.run.kind, "run": o.run_dir} if o.run_dir else {"kind": o.run.kind, "scene": o.record.get("scene")}
+
+
+def _verdict_source(judge: str, inputs: list[str]) -> str:
+    return hashlib.sha256(f"judge={judge}|{'|'.join(sorted(set(inputs)))}".encode()).hexdigest()[:16]
+
+
 def verdict_rows(case: Case, outcomes: list[Outcome]) -> list[dict[str, Any]]:
-    """One row per test run of the case: verdict, its number and message, and the run's facts."""
+    """One row per test run of the case: verdict, its number and message, the run's facts, and the
+    fingerprint of what decided it (``judge``, ``inputs``, ``source``, ``code``: the module docstring)."""
     rows = []
+    judge = judge_source(case)
     for o in outcomes:
         if o.run.role != "test":
             continue
-        j = classify(o.record, o.run.budget, lambda o=o: case.judge(o, outcomes))
+        read: list[Outcome] = []
+        watched = [_Watched(x, read) for x in outcomes]
+        j = classify(o.record, o.run.budget, lambda o=o, r=read, w=watched: case.judge(_Watched(o, r), w))
+        inputs: dict[str, tuple[dict[str, Any], str]] = {}
+        for x in (o, *read):
+            inp = _input(x)
+            code = (x.record.get("code") or {}).get("code", "") if x.run_dir else \
+                code_fingerprint(inp["scene"], x.run.kind)["code"]
+            inputs.setdefault(json.dumps(inp, sort_keys=True, default=str), (inp, code))
+        source = _verdict_source(judge, [code for _, code in inputs.values()])
         rec = o.record
         rows.append({
             "case": case.name, "label": o.run.label, "level": _level_str(o.run.level), "tag": o.run.tag,
@@ -131,8 +183,69 @@ def verdict_rows(case: Case, outcomes: list[Outcome]) -> list[dict[str, Any]]:
             "problem": (o.run.scene.get("problem") or {}).get("name"),
             "method": (o.run.scene.get("method") or {}).get("name"),
             "n_dof": rec.get("n_dof"), "t_total": (rec.get("timings") or {}).get("total", math.nan),
+            "judge": judge, "inputs": json.dumps([inp for inp, _ in inputs.values()], default=str),
+            "source": source, "code": key_of(source),
         })
     return rows
+
+
+def stale_verdicts(folder: str | Path, libraries: bool = True) -> dict[str, Any]:
+    """Which verdicts of a suite folder are current for the installed code, from the table alone:
+    {"current": [...], "stale": [(verdict, why), ...], "dependencies": the installed versions}.
+    A verdict is stale when the table has no fingerprint, its case is gone, an input run's record is
+    missing, malformed or not computed by the installed code for its scene, or the hash of the
+    judge's modules and its inputs' modules is not the one it carries. ``libraries=False`` compares
+    the source hashes only (not the library versions)."""
+    import pandas as pd
+
+    from ..studies import _read_record
+
+    folder = Path(folder)
+    table = pd.read_parquet(folder / "results.parquet")
+    field = "key" if libraries else "code"
+    runs: dict[tuple[str, str], tuple[str | None, str]] = {}  # (kind, run dir) -> (why stale, code hash)
+    judges: dict[str, str | None] = {}
+    current, stale = [], []
+    for row in table.to_dict("records"):
+        ident = "/".join(str(row[k]) for k in ("case", "label", "level", "tag") if row.get(k))
+        if not isinstance(row.get("code"), str):
+            stale.append((ident, "the verdict carries no fingerprint (written before verdicts had one)"))
+            continue
+        if row["case"] not in judges:
+            judges[row["case"]] = judge_source(available_cases()[row["case"]]) if row["case"] in available_cases() \
+                else None
+        if judges[row["case"]] is None:
+            stale.append((ident, f"case {row['case']!r} is not registered"))
+            continue
+        why, codes = None, []
+        for inp in json.loads(row["inputs"]):
+            if "run" not in inp:
+                codes.append(code_fingerprint(inp["scene"], inp["kind"])["code"])
+                continue
+            ident_run = (inp["kind"], inp["run"])
+            if ident_run not in runs:
+                record = _read_record(folder / inp["run"])
+                if record is None:
+                    runs[ident_run] = (f"run {inp['run']} has no well-formed result.json", "")
+                else:
+                    expected = code_fingerprint(record["scene"], inp["kind"])
+                    ok = record["code"].get(field) == expected[field]
+                    runs[ident_run] = (None if ok else f"run {inp['run']}: {difference(record['code'], expected)}",
+                                       expected["code"])
+            why = why or runs[ident_run][0]
+            codes.append(runs[ident_run][1])
+        judge = judges[row["case"]]
+        if why is None and row["judge"] != judge:
+            why = f"judged by code {row['judge']}, the judge's modules are now {judge}"
+        source = _verdict_source(judge, codes)
+        carried, now = (row["code"], key_of(source)) if libraries else (row["source"], source)
+        if why is None and carried != now:
+            why = f"decided on other inputs or library versions (its hash {row['source']}, now {source})"
+        if why is None:
+            current.append(ident)
+        else:
+            stale.append((ident, why))
+    return {"current": current, "stale": stale, "dependencies": dependencies()}
 
 
 def run_suite(
