@@ -1,5 +1,6 @@
 """The shared explicit integrator (meshverify.dynamics.integrate): the up-front refusal of a step
-above the stable one, and the stability monitor for a body that starts at rest (issue 15)."""
+above the stable one, the stability monitor for a body that starts at rest (issue 15), and the one
+loop of the fixed and the variable step (issue 22)."""
 
 from __future__ import annotations
 
@@ -56,3 +57,20 @@ def test_the_monitor_stops_growth_from_rest_in_a_short_run(ratio, steps):
     with pytest.raises(SolveError, match=f"is {ratio:.3g} times the stable step"):
         integrate(model, np.zeros((8, 1)), np.zeros((8, 1)), ratio * dtc, steps * ratio * dtc,
                   refuse_unstable=False)
+
+
+def test_the_fixed_step_is_the_variable_step_that_never_changes():
+    """One loop, two step rules: the variable step on a model whose stable step is constant, capped at
+    the fixed step, takes the same steps and samples the same times as the fixed step (t_k = k dt
+    there, a running sum here: equal to round-off), with the step in its own history column."""
+    model = _Chain()
+    dt = 0.5 * model.critical_dt()
+    v0 = np.linspace(-1.0, 1.0, 8)[:, None]
+    fixed = integrate(model, np.zeros((8, 1)), v0, dt, 40 * dt, n_samples=10, frames=4)
+    variable = integrate(model, np.zeros((8, 1)), v0, dt, 40 * dt, n_samples=10, frames=4, adapt=1.0)
+    assert fixed.steps == variable.steps == 40 and "dt" not in fixed.history
+    assert np.allclose(variable.history["dt"], dt, rtol=1e-12, atol=0)
+    assert [f[0] for f in fixed.frames] == pytest.approx([f[0] for f in variable.frames], rel=1e-12, abs=0)
+    for name, column in fixed.history.items():
+        assert np.allclose(column, variable.history[name], rtol=1e-12, atol=1e-12), name
+    assert np.allclose(fixed.u, variable.u, rtol=0, atol=1e-12) and np.allclose(fixed.v, variable.v, rtol=0, atol=1e-12)

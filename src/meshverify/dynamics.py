@@ -128,7 +128,6 @@ def integrate(
     probes: dict[str, Callable[[np.ndarray, np.ndarray, float], float]] | None = None,
     n_samples: int = 500,
     frames: int = 0,
-    frame_data: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None,
     blowup: float = 0.5,
     growth: float = 100.0,
     check_every: int = 10,
@@ -138,13 +137,16 @@ def integrate(
     refuse_unstable: bool = True,
     external: Callable[[np.ndarray, np.ndarray, float], np.ndarray] | None = None,
 ) -> Trajectory:
-    """Advance ``model`` from (u, v) at t = 0 to ``t_end`` with step ``dt``.
+    """Advance ``model`` from (u, v) at t = 0 to ``t_end``; returns the ``Trajectory`` (final state,
+    histories, frames, steps). One kick-drift-kick loop serves both step rules (``_FixedStep``,
+    ``_VariableStep``): the fixed step is the variable one whose step never changes, scheduled in
+    advance so that t_k = k dt exactly and samples and frames fall on step counts.
 
-    A fixed step above the model's stable step (dt > dt_crit = model.critical_dt() at the initial
-    state) is refused before the first step (SolveError naming both): velocity Verlet grows the
-    highest mode by a factor of order (omega dt)^2 per step there, and a short run can end before
-    the monitor sees it (a body starting at rest). ``refuse_unstable=False`` lets the monitor
-    alone handle it (its own tests).
+    Fixed step ``dt`` (``adapt`` None): n = ceil(t_end / dt) steps. A step above the model's
+    stable step (dt > dt_crit = model.critical_dt() at the initial state) is refused before the
+    first step (SolveError naming both): velocity Verlet grows the highest mode by a factor of
+    order (omega dt)^2 per step there, and a short run can end before the monitor sees it (a body
+    starting at rest). ``refuse_unstable=False`` lets the monitor alone handle it (its own tests).
 
     probes: name -> f(u, v, t) sampled with the energies at ``n_samples`` times (the tip
     displacement, the rms deviation, ...). frames: number of snapshots (u, v) kept at equal
@@ -174,90 +176,236 @@ def integrate(
     body forces, damping), added to the model's external force at every evaluation, so their
     work enters W_ext and the balance; None (no such effect) leaves the step exactly as it was.
     """
-    if adapt is not None:
-        return _integrate_adaptive(model, u, v, dt, t_end, adapt, constraints=constraints, probes=probes,
-                                   n_samples=n_samples, frames=frames, blowup=blowup, growth=growth,
-                                   check_every=check_every, progress=progress, stop=stop, external=external)
+    if adapt is None:
+        clock: _FixedStep | _VariableStep = _FixedStep(model, dt, t_end, n_samples, frames, refuse_unstable)
+    else:
+        clock = _VariableStep(dt, t_end, adapt, n_samples, frames)
     u = np.array(u, float)
     v = np.array(v, float)
     m = np.asarray(model.mass, float)[:, None]
     probes = dict(probes or {})
-    dt_crit = float(model.critical_dt())
-    if refuse_unstable:
-        refuse_unstable_step(dt, dt_crit)
-    n_steps = max(1, int(math.ceil(t_end / dt - 1e-9)))
-    sample_every = max(1, n_steps // max(1, n_samples))
-    fixed = [(c.mask, c.velocity) for c in constraints]
+    prescribed = [(c.mask, c.velocity) for c in constraints]
     # kinetic energy of the free components only: a constrained layer is the driver, not the body
     # (its kinetic energy changes when its prescribed velocity jumps; that is not work on the body)
     free = np.ones(u.shape)
-    for mask, _ in fixed:
+    for mask, _ in prescribed:
         free[mask] = 0.0
 
     def constrain(vel: np.ndarray, t: float) -> None:
-        for mask, velocity in fixed:
+        for mask, velocity in prescribed:
             vel[mask] = velocity(t)
 
+    hook = _post_drift(model)
     rows: list[list[float]] = []
     kept: list[tuple[float, np.ndarray, np.ndarray]] = []
     constrain(v, 0.0)
-    f = _forces(model, external, u, v, 0.0, dt)
+    f = _forces(model, external, u, v, 0.0, clock.first_dt)
+    clock.start(model)
     w_ext = w_bc = w_c = 0.0
-    hook = _post_drift(model)
+    dt = 0.0
 
     def sample(t: float) -> None:
         kin = 0.5 * float(np.sum(m * free * v * v))
         rows.append([t, kin, f.strain_energy, w_ext, w_bc, kin + f.strain_energy - w_ext - w_bc - w_c,
-                     *(float(p(u, v, t)) for p in probes.values()), *((w_c,) if hook is not None else ())])
+                     *(float(p(u, v, t)) for p in probes.values()), *clock.row(dt),
+                     *((w_c,) if hook is not None else ())])
 
     sample(0.0)
     if frames:
         kept.append((0.0, u.copy(), v.copy()))
     monitor = _Monitor(rows[0], blowup, growth)
-    bar = _progress(n_steps, progress)
+    bar = clock.progress_bar(progress)
     stopped = ""
     step = 0
     t = 0.0
     a = (f.internal + (f.external if f.external is not None else 0.0)) / m
-    for step in range(1, n_steps + 1):
-        t_half, t = (step - 0.5) * dt, step * dt
-        v += 0.5 * dt * a
-        constrain(v, t_half)
-        u += dt * v
-        if hook is not None:  # a post-drift constraint (a rigid wall): its energy in w_c
-            u_pre, v_pre, f_pre = u.copy(), v.copy(), f
-            hook(u, v, t)
-        # work over the step as 1/2 (f_n + f_n+1) . du, du = dt v_n+1/2 (Belytschko, Liu & Moran 2000,
-        # eq. 6.2.14): exact for constant loads and for velocities prescribed piecewise in time
-        p_ext, p_bc = _powers(f, v, fixed)  # f_n . v_n+1/2
-        f = _forces(model, external, u, v, t, dt)
-        q_ext, q_bc = _powers(f, v, fixed)  # f_n+1 . v_n+1/2, before the second kick
-        w_ext += 0.5 * dt * (p_ext + q_ext)
-        w_bc += 0.5 * dt * (p_bc + q_bc)
-        if hook is not None:
-            w_c += _constraint_work(m * free, u - u_pre, v - v_pre, v_pre, f_pre, f, dt)
-        a = (f.internal + (f.external if f.external is not None else 0.0)) / m
-        v += 0.5 * dt * a
-        constrain(v, t)
-        if step % check_every == 0 or step == n_steps:
-            monitor.check(0.5 * float(np.sum(m * free * v * v)), f.strain_energy, (w_ext, w_bc, w_c), u,
-                          step, t, dt, dt_crit, bar)
-            if stop is not None:
-                stopped = stop(u, v, t) or ""
-        if step % sample_every == 0 or step == n_steps or stopped:
-            sample(t)
-        if frames and (step * frames) // n_steps > ((step - 1) * frames) // n_steps:  # exactly `frames` more
-            kept.append((t, u.copy(), v.copy()))
-        bar.update(1)
-        if stopped:
-            break
-    bar.close()
+    try:
+        while clock.more(step, t):
+            dt, t_half, t = clock.next(step, t)
+            step += 1
+            v += 0.5 * dt * a
+            constrain(v, t_half)
+            u += dt * v
+            if hook is not None:  # a post-drift constraint (a rigid wall): its energy in w_c
+                u_pre, v_pre, f_pre = u.copy(), v.copy(), f
+                hook(u, v, t)
+            # work over the step as 1/2 (f_n + f_n+1) . du, du = dt v_n+1/2 (Belytschko, Liu & Moran 2000,
+            # eq. 6.2.14): exact for constant loads and for velocities prescribed piecewise in time
+            p_ext, p_bc = _powers(f, v, prescribed)  # f_n . v_n+1/2
+            f = _forces(model, external, u, v, t, dt)
+            q_ext, q_bc = _powers(f, v, prescribed)  # f_n+1 . v_n+1/2, before the second kick
+            w_ext += 0.5 * dt * (p_ext + q_ext)
+            w_bc += 0.5 * dt * (p_bc + q_bc)
+            if hook is not None:
+                w_c += _constraint_work(m * free, u - u_pre, v - v_pre, v_pre, f_pre, f, dt)
+            a = (f.internal + (f.external if f.external is not None else 0.0)) / m
+            v += 0.5 * dt * a
+            constrain(v, t)
+            clock.observe(model)
+            last = clock.last(step, t)
+            if step % check_every == 0 or last:
+                monitor.check(0.5 * float(np.sum(m * free * v * v)), f.strain_energy, (w_ext, w_bc, w_c), u,
+                              step, t, dt, clock.dt_crit)
+                if stop is not None:
+                    stopped = stop(u, v, t) or ""
+            if clock.sample_due(step, t) or last or stopped:
+                sample(t)
+                clock.sampled(t)
+            if frames and clock.frame_due(step, t, last):
+                kept.append((t, u.copy(), v.copy()))
+            clock.show(bar, step, t)
+            if stopped:
+                break
+    finally:
+        bar.close()
     cols = np.array(rows)
-    history = {name: cols[:, k] for k, name in
-               enumerate(["t", "kinetic", "strain", "external_work", "boundary_work", "balance", *probes,
-                          *(("constraint_work",) if hook is not None else ())])}
-    return Trajectory(u=u, v=v, t=t, dt=dt, dt_critical=dt_crit, steps=step, history=history, frames=kept,
-                      stopped=stopped)
+    names = ["t", "kinetic", "strain", "external_work", "boundary_work", "balance", *probes, *clock.columns,
+             *(("constraint_work",) if hook is not None else ())]
+    history = {name: cols[:, k] for k, name in enumerate(names)}
+    clock.finish(history)
+    dt_taken, dt_critical = clock.summary(step)
+    return Trajectory(u=u, v=v, t=t, dt=dt_taken, dt_critical=dt_critical, steps=step, history=history,
+                      frames=kept, stopped=stopped)
+
+
+class _FixedStep:
+    """The fixed step rule of ``integrate``: n = ceil(t_end / dt) steps, t_k = k dt (no sum of steps
+    to drift), a sample every n // n_samples steps and exactly ``frames`` frames on step counts.
+
+    The stable step is read once, before the first force evaluation, and a step above it refused
+    there (``refuse_unstable_step``)."""
+
+    columns: tuple[str, ...] = ()
+
+    def __init__(self, model: ExplicitModel, dt: float, t_end: float, n_samples: int, frames: int,
+                 refuse_unstable: bool):
+        self.dt_crit = float(model.critical_dt())
+        if refuse_unstable:
+            refuse_unstable_step(dt, self.dt_crit)
+        self.dt = dt
+        self.first_dt = dt
+        self.n_steps = max(1, int(math.ceil(t_end / dt - 1e-9)))
+        self.sample_every = max(1, self.n_steps // max(1, n_samples))
+        self.frames = frames
+
+    def start(self, model: ExplicitModel) -> None:
+        """Nothing: the stable step was read before the first force evaluation."""
+
+    def more(self, step: int, t: float) -> bool:
+        return step < self.n_steps
+
+    def next(self, step: int, t: float) -> tuple[float, float, float]:
+        """(dt, t at the half step, t at the end) of step k = ``step + 1``: t_k = k dt."""
+        k = step + 1
+        return self.dt, (k - 0.5) * self.dt, k * self.dt
+
+    def observe(self, model: ExplicitModel) -> None:
+        """Nothing: a fixed step does not follow the model's stable step."""
+
+    def last(self, step: int, t: float) -> bool:
+        return step == self.n_steps
+
+    def sample_due(self, step: int, t: float) -> bool:
+        return step % self.sample_every == 0
+
+    def sampled(self, t: float) -> None:
+        """Nothing: samples fall on step counts."""
+
+    def frame_due(self, step: int, t: float, last: bool) -> bool:
+        return (step * self.frames) // self.n_steps > ((step - 1) * self.frames) // self.n_steps
+
+    def row(self, dt: float) -> tuple[float, ...]:
+        return ()
+
+    def progress_bar(self, show: bool | None):
+        return _progress(self.n_steps, show)
+
+    def show(self, bar, step: int, t: float) -> None:
+        bar.update(1)
+
+    def finish(self, history: dict[str, np.ndarray]) -> None:
+        """Nothing: the history has no step column."""
+
+    def summary(self, steps: int) -> tuple[float, float]:
+        """(Trajectory.dt, Trajectory.dt_critical): the step and the stable step at the initial state."""
+        return self.dt, self.dt_crit
+
+
+class _VariableStep:
+    """The variable step rule of ``integrate``: dt_k = min(adapt * critical_dt(), dt_max, t_end - t_k),
+    the stable step re-read after every step; samples and frames at equal times, and a "dt" column
+    in the history."""
+
+    columns = ("dt",)
+
+    def __init__(self, dt_max: float, t_end: float, adapt: float, n_samples: int, frames: int):
+        if not 0.0 < adapt <= 1.0:
+            raise SolveError(f"adapt = {adapt!r}: the variable step's safety factor must be in (0, 1]")
+        self.dt_max, self.t_end, self.adapt = float(dt_max), t_end, adapt
+        self.first_dt = self.dt_max if np.isfinite(dt_max) else 0.0
+        self.sample_interval = t_end / max(1, n_samples)
+        self.next_sample = self.sample_interval
+        self.frames = frames
+        self.next_frame = t_end / frames if frames else math.inf
+        self.n_frames = 0
+        self.dt_min = math.inf
+
+    def start(self, model: ExplicitModel) -> None:
+        """Read the stable step of the initial state (after the first force evaluation)."""
+        self.dt_crit = float(model.critical_dt())
+        self.crit_min = self.dt_crit
+
+    def more(self, step: int, t: float) -> bool:
+        return t < self.t_end * (1.0 - 1e-12)
+
+    def next(self, step: int, t: float) -> tuple[float, float, float]:
+        """(dt, t at the half step, t at the end) of the next step; SolveError when the stable step
+        is no longer a positive number."""
+        if not (np.isfinite(self.dt_crit) and self.dt_crit > 0):
+            raise SolveError(f"explicit run stopped at step {step} (t = {t:.4g}): the stable time step became "
+                             f"{self.dt_crit!r} (a point turned inside out or lost its stiffness)")
+        dt = min(self.adapt * self.dt_crit, self.dt_max, self.t_end - t)
+        self.dt_min = min(self.dt_min, dt)
+        return dt, t + 0.5 * dt, t + dt
+
+    def observe(self, model: ExplicitModel) -> None:
+        """Re-read the stable step of the state just reached."""
+        self.dt_crit = float(model.critical_dt())
+        self.crit_min = min(self.crit_min, self.dt_crit)
+
+    def last(self, step: int, t: float) -> bool:
+        return t >= self.t_end * (1.0 - 1e-12)
+
+    def sample_due(self, step: int, t: float) -> bool:
+        return t >= self.next_sample * (1.0 - 1e-12)
+
+    def sampled(self, t: float) -> None:
+        while self.next_sample <= t * (1.0 + 1e-12):
+            self.next_sample += self.sample_interval
+
+    def frame_due(self, step: int, t: float, last: bool) -> bool:
+        if self.n_frames >= self.frames or not (t >= self.next_frame * (1.0 - 1e-12) or last):
+            return False
+        self.n_frames += 1
+        self.next_frame += self.t_end / self.frames
+        return True
+
+    def row(self, dt: float) -> tuple[float, ...]:
+        return (dt,)
+
+    def progress_bar(self, show: bool | None):
+        return _progress(1000, show, unit="t/1000", min_total=0)
+
+    def show(self, bar, step: int, t: float) -> None:
+        bar.update(int(1000 * min(t / self.t_end, 1.0)) - bar.n)
+
+    def finish(self, history: dict[str, np.ndarray]) -> None:
+        """The step column's first entry (t = 0, before any step) takes the first step's value."""
+        history["dt"][0] = history["dt"][1] if len(history["dt"]) > 1 else 0.0
+
+    def summary(self, steps: int) -> tuple[float, float]:
+        """(Trajectory.dt, Trajectory.dt_critical): the smallest step taken and the smallest stable step seen."""
+        return (self.dt_min if steps else 0.0), self.crit_min
 
 
 def _forces(model: ExplicitModel, external, u: np.ndarray, v: np.ndarray, t: float, dt: float) -> Forces:
@@ -270,6 +418,7 @@ def _forces(model: ExplicitModel, external, u: np.ndarray, v: np.ndarray, t: flo
 
 
 def _post_drift(model) -> Callable[[np.ndarray, np.ndarray, float], object] | None:
+    """The model's post-drift constraint (a rigid wall), or None when it has none."""
     hook = getattr(model, "post_drift", None)
     return hook if callable(hook) else None
 
@@ -285,110 +434,8 @@ def _constraint_work(mf: np.ndarray, du: np.ndarray, dv: np.ndarray, v_pre: np.n
     return dk + 0.5 * dt * float(np.sum(g * dv)) - 0.5 * float(np.sum((f_n.internal + f_1.internal) * du))
 
 
-def _integrate_adaptive(model: ExplicitModel, u: np.ndarray, v: np.ndarray, dt_max: float, t_end: float,
-                        adapt: float, *, constraints: tuple[Constraint, ...], probes, n_samples: int, frames: int,
-                        blowup: float, growth: float, check_every: int, progress: bool | None,
-                        stop, external=None) -> Trajectory:
-    """``integrate`` with the variable step dt_k = min(adapt * critical_dt(), dt_max, t_end - t)."""
-    if not 0.0 < adapt <= 1.0:
-        raise SolveError(f"adapt = {adapt!r}: the variable step's safety factor must be in (0, 1]")
-    u = np.array(u, float)
-    v = np.array(v, float)
-    m = np.asarray(model.mass, float)[:, None]
-    probes = dict(probes or {})
-    fixed = [(c.mask, c.velocity) for c in constraints]
-    free = np.ones(u.shape)
-    for mask, _ in fixed:
-        free[mask] = 0.0
-
-    def constrain(vel: np.ndarray, t: float) -> None:
-        for mask, velocity in fixed:
-            vel[mask] = velocity(t)
-
-    hook = _post_drift(model)
-    rows: list[list[float]] = []
-    kept: list[tuple[float, np.ndarray, np.ndarray]] = []
-    constrain(v, 0.0)
-    f = _forces(model, external, u, v, 0.0, float(dt_max) if np.isfinite(dt_max) else 0.0)
-    w_ext = w_bc = w_c = 0.0
-    dt_crit = float(model.critical_dt())
-    dt_min, crit_min = math.inf, dt_crit
-    dt = 0.0
-
-    def sample(t: float) -> None:
-        kin = 0.5 * float(np.sum(m * free * v * v))
-        rows.append([t, kin, f.strain_energy, w_ext, w_bc, kin + f.strain_energy - w_ext - w_bc - w_c,
-                     *(float(p(u, v, t)) for p in probes.values()), dt,
-                     *((w_c,) if hook is not None else ())])
-
-    sample(0.0)
-    if frames:
-        kept.append((0.0, u.copy(), v.copy()))
-    monitor = _Monitor(rows[0], blowup, growth)
-    bar = _progress(1000, progress, unit="t/1000", min_total=0)
-    stopped = ""
-    step = 0
-    t = 0.0
-    next_sample = t_end / max(1, n_samples)
-    next_frame = t_end / frames if frames else math.inf
-    n_frames = 0
-    a = (f.internal + (f.external if f.external is not None else 0.0)) / m
-    while t < t_end * (1.0 - 1e-12):
-        if not (np.isfinite(dt_crit) and dt_crit > 0):
-            bar.close()
-            raise SolveError(f"explicit run stopped at step {step} (t = {t:.4g}): the stable time step became "
-                             f"{dt_crit!r} (a point turned inside out or lost its stiffness)")
-        step += 1
-        dt = min(adapt * dt_crit, float(dt_max), t_end - t)
-        dt_min = min(dt_min, dt)
-        t_half, t = t + 0.5 * dt, t + dt
-        v += 0.5 * dt * a
-        constrain(v, t_half)
-        u += dt * v
-        if hook is not None:
-            u_pre, v_pre, f_pre = u.copy(), v.copy(), f
-            hook(u, v, t)
-        p_ext, p_bc = _powers(f, v, fixed)
-        f = _forces(model, external, u, v, t, dt)
-        q_ext, q_bc = _powers(f, v, fixed)
-        w_ext += 0.5 * dt * (p_ext + q_ext)
-        w_bc += 0.5 * dt * (p_bc + q_bc)
-        if hook is not None:
-            w_c += _constraint_work(m * free, u - u_pre, v - v_pre, v_pre, f_pre, f, dt)
-        a = (f.internal + (f.external if f.external is not None else 0.0)) / m
-        v += 0.5 * dt * a
-        constrain(v, t)
-        dt_crit = float(model.critical_dt())
-        crit_min = min(crit_min, dt_crit)
-        last = t >= t_end * (1.0 - 1e-12)
-        if step % check_every == 0 or last:
-            monitor.check(0.5 * float(np.sum(m * free * v * v)), f.strain_energy, (w_ext, w_bc, w_c), u,
-                          step, t, dt, dt_crit, bar)
-            if stop is not None:
-                stopped = stop(u, v, t) or ""
-        if t >= next_sample * (1.0 - 1e-12) or last or stopped:
-            sample(t)
-            while next_sample <= t * (1.0 + 1e-12):
-                next_sample += t_end / max(1, n_samples)
-        if frames and n_frames < frames and (t >= next_frame * (1.0 - 1e-12) or last):
-            kept.append((t, u.copy(), v.copy()))
-            n_frames += 1
-            next_frame += t_end / frames
-        bar.update(int(1000 * min(t / t_end, 1.0)) - bar.n)
-        if stopped:
-            break
-    bar.close()
-    cols = np.array(rows)
-    names = ["t", "kinetic", "strain", "external_work", "boundary_work", "balance", *probes, "dt",
-             *(("constraint_work",) if hook is not None else ())]
-    history = {name: cols[:, k] for k, name in enumerate(names)}
-    history["dt"][0] = history["dt"][1] if len(cols) > 1 else 0.0
-    return Trajectory(u=u, v=v, t=t, dt=dt_min if step else 0.0, dt_critical=crit_min, steps=step,
-                      history=history, frames=kept, stopped=stopped)
-
-
 class _Monitor:
-    """The stability monitor shared by the fixed- and variable-step loops.
+    """The stability monitor of ``integrate`` (either step rule).
 
     A numerical blow-up is a broken balance, H - H_0 > blowup * scale (scale: the largest energy
     or work seen), together with an energy K + |U| that jumps by more than ``growth`` within one
@@ -404,7 +451,8 @@ class _Monitor:
         self.size_prev = row0[1] + abs(row0[2])
 
     def check(self, kin: float, strain: float, works: tuple[float, ...], u: np.ndarray, step: int, t: float,
-              dt: float, dt_crit: float, bar) -> None:
+              dt: float, dt_crit: float) -> None:
+        """SolveError (with ``_diagnosis``) when the state is non-finite or the balance runs away."""
         energy = kin + strain
         balance = energy - sum(works)
         self.scale = max(self.scale, energy, *(abs(w) for w in works))
@@ -416,18 +464,17 @@ class _Monitor:
             jump = dt > dt_crit and size > self.growth * sum(abs(w) for w in works)
         runaway = balance - self.h0 > self.blowup * self.scale and jump
         if not (np.isfinite(balance) and np.isfinite(u).all()) or runaway:
-            bar.close()
             raise SolveError(_diagnosis(step, t, self.h0, balance, self.scale, dt, dt_crit))
         self.size_prev = size
 
 
-def _powers(f: Forces, v: np.ndarray, fixed) -> tuple[float, float]:
+def _powers(f: Forces, v: np.ndarray, prescribed) -> tuple[float, float]:
     """External power f_ext . v and the power of the reactions on the constrained components."""
     p_ext = float(np.sum(f.external * v)) if f.external is not None else 0.0
     p_bc = 0.0
-    if fixed:
+    if prescribed:
         total = f.internal + (f.external if f.external is not None else 0.0)
-        for mask, _ in fixed:
+        for mask, _ in prescribed:
             p_bc -= float(np.sum(total[mask] * v[mask]))
     return p_ext, p_bc
 
