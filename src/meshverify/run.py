@@ -330,7 +330,7 @@ def _new_record(scene: Scene, problem, method: Method, ctx: RunContext) -> dict[
     return {
         "scene": scene.to_dict(), "scene_key": scene.key(), "problem": problem.name, "method": method.name,
         "n_nodes": None, "n_dof": None, "h": scene.nodes.spacing, "errors": {}, "quantities": {},
-        "timings": {}, "effects": [], "status": "ok", "version": __version__, "code": code_fingerprint(),
+        "timings": {}, "effects": [], "status": "ok", "version": __version__, "code": code_fingerprint(scene),
         "notes": ctx.notes, "linear_solver": None,
     }
 
@@ -423,7 +423,7 @@ def write_outputs(out: Path, record: dict[str, Any], ctx: RunContext, solution: 
 
             history_figure(record["history"], out / "history.png", f"{problem.name} ({record['method']})")
             written.add("history.png")
-        if "fracture" in scene.effects and "damage" in solution.fields and solution.nodes.shape[1] == 2:
+        if "damage" in solution.fields and solution.nodes.shape[1] == 2:  # a method that broke bonds gives damage
             from .report.figures import damage_figure
 
             damage_figure(solution.nodes, solution.fields["damage"], out / "damage.png", f"{problem.name}: damage")

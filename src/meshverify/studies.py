@@ -55,6 +55,7 @@ from . import __version__
 from .errors import MeshverifyError, SceneError
 from .fingerprint import code_fingerprint, dependencies, difference
 from .loader import read_toml, resolve_paths, scene_from_dict
+from .methods import available_methods
 from .schema import Option, check_unknown_keys, validate_table
 
 __all__ = ["Study", "load_study", "expand_runs", "run_study", "results_table", "method_label", "stale_runs"]
@@ -745,9 +746,10 @@ def results_table(study: Study, records: dict[str, dict[str, Any]]):
             row[f"q_{q}_rel_error"] = v["rel_error"] if v.get("rel_error") is not None else np.nan
         if study.kind == "patch":
             m = run.scene["method"]
-            gauss = m.get("integration") == "gauss"
-            row.update(integration=m.get("integration", m.get("element")), order=m.get("order") if gauss else None,
-                       cells=("misaligned" if m.get("offset") else "aligned") if gauss else None,
+            method = available_methods().get(m["name"])  # its own columns: scheme or element, order, cells
+            columns = method.patch_row(m) if method is not None else \
+                {"integration": m.get("integration", m.get("element")), "order": None, "cells": None}
+            row.update(integration=columns["integration"], order=columns["order"], cells=columns["cells"],
                        nodes=run.scene["nodes"]["kind"], max_error=errs.get("max_rel", np.nan),
                        l2_error=errs.get("l2", np.nan), passed=bool(rec.get("passed", False)))
         if study.kind == "modes":
