@@ -254,3 +254,36 @@ def test_dni_taylor_bar_degrades_on_perturbed_nodes_where_scni_and_mscni_hold(tm
         return float(row["message"].split("spurious-mode indicator ")[1].split(" ")[0])
 
     assert indicator(dni) > 1.5 * indicator(scni) and indicator(dni) > 2.0 * indicator(mscni)
+
+
+def test_a_run_with_nothing_to_compare_is_not_measured_never_pass():
+    """Issue 23: a verdict never passes without a measurement. Without an error norm or a
+    reference quantity, an explicit run is measured by its energy balance; with nothing, NOT MEASURED."""
+    from meshverify.stability.cases import c1_every_method as c1
+    from meshverify.stability.registry import Outcome
+    from meshverify.stability.verdict import VERDICTS, classify
+
+    run = CaseRun("pd-bond", "kalthoff_winkler", {})
+    nothing = {"status": "ok", "errors": {}, "quantities": {}}
+    j = classify(nothing, None, lambda: c1.judge(Outcome(run, nothing), []))
+    assert j.verdict == "NOT MEASURED" and j.value is None and "NOT MEASURED" in VERDICTS
+    drifting = {**nothing, "dynamics": {"energy_drift": 0.2}}
+    j = c1.judge(Outcome(run, drifting), [])
+    assert (j.verdict, j.value, j.measure, j.bound) == ("DEGRADED", 0.2, "energy drift", c1.DRIFT_BOUND)
+    j = c1.judge(Outcome(run, {**nothing, "dynamics": {"energy_drift": 1e-4}}), [])
+    assert (j.verdict, j.value) == ("PASS", 1e-4)
+    # a PASS that a judge returned without a number is a FAIL, not a pass
+    from meshverify.stability.registry import Judgement
+
+    assert classify(nothing, None, lambda: Judgement("PASS", None, "", None, "")).verdict == "FAIL"
+
+
+def test_every_method_gives_the_manufactured_problem_its_exact_solution():
+    from meshverify.loader import scene_from_dict
+    from meshverify.stability.cases import c1_every_method as c1
+
+    runs = [r for r in c1.expand(["manufactured"], quick=False) if r.label in ("fem-P1", "rkpm-scni")]
+    assert len(runs) == 2
+    for r in runs:
+        scene = scene_from_dict(r.scene)  # not refused for a missing u any more
+        assert scene.problem.name == "manufactured"

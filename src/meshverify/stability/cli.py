@@ -57,7 +57,7 @@ def _cmd(args: argparse.Namespace) -> int:
     print(format_matrix(table))
     counts = table["verdict"].value_counts().to_dict()
     print(f"\n{len(table)} verdicts: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in
-                                                  ("PASS", "DIAGNOSED", "DEGRADED", "FAIL")) +
+                                                  ("PASS", "DIAGNOSED", "DEGRADED", "NOT MEASURED", "FAIL")) +
           f"; {time.perf_counter() - t0:.0f} s; wrote {args.out}/results.parquet")
     paths = render_stability(Path(args.out))
     print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
@@ -66,7 +66,7 @@ def _cmd(args: argparse.Namespace) -> int:
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``meshverify stability`` to the subparsers of the main command."""
-    p = subparsers.add_parser("stability", help="hard cases for every method: PASS, DIAGNOSED, DEGRADED or FAIL, "
+    p = subparsers.add_parser("stability", help="hard cases for every method: PASS, DIAGNOSED, DEGRADED, NOT MEASURED or FAIL, "
                               "with a report")
     p.add_argument("--out", help="output folder (runs are cached there)")
     p.add_argument("--quick", action="store_true", help="the mildest two levels of each knob, small resolutions")

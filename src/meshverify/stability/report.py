@@ -25,11 +25,14 @@ from .verdict import VERDICTS
 
 __all__ = ["render_stability", "matrix_cells", "cell_text"]
 
-_COLOURS = {"PASS": "#2e7d32", "DIAGNOSED": "#1565c0", "DEGRADED": "#ef6c00", "FAIL": "#c62828"}
-_BACK = {"PASS": "#e3f4e4", "DIAGNOSED": "#e3ecfa", "DEGRADED": "#fff0dc", "FAIL": "#fde0e0"}
-_CSS = "".join(f"td.v-{v.lower()}{{background:{_BACK[v]};color:{_COLOURS[v]};font-weight:600}}" for v in VERDICTS)
+_COLOURS = {"PASS": "#2e7d32", "DIAGNOSED": "#1565c0", "NOT MEASURED": "#616161", "DEGRADED": "#ef6c00",
+            "FAIL": "#c62828"}
+_BACK = {"PASS": "#e3f4e4", "DIAGNOSED": "#e3ecfa", "NOT MEASURED": "#eeeeee", "DEGRADED": "#fff0dc",
+         "FAIL": "#fde0e0"}
+_CSS = "".join(f"td.v-{v.lower().replace(' ', '-')}{{background:{_BACK[v]};color:{_COLOURS[v]};font-weight:600}}"
+               for v in VERDICTS)
 _RANK = {v: i for i, v in enumerate(VERDICTS)}
-_ABBR = {"FAIL": "FAIL", "DEGRADED": "DEGR", "DIAGNOSED": "DIAG", "PASS": "PASS"}
+_ABBR = {"FAIL": "FAIL", "DEGRADED": "DEGR", "NOT MEASURED": "N/M", "DIAGNOSED": "DIAG", "PASS": "PASS"}
 
 
 def _num(v: Any) -> str:
@@ -80,7 +83,7 @@ class _Doc(Document):
             body = m.group(1)
             verdict = next((v for v in VERDICTS if _html.unescape(body).lstrip("[").startswith(v)), None)
             body = re.sub(r"\[([^\]]+)\]\(([^)\s]+)\)", r'<a href="\2">\1</a>', body)
-            cls = f' class="v-{verdict.lower()}"' if verdict else ""
+            cls = f' class="v-{verdict.lower().replace(" ", "-")}"' if verdict else ""
             return f"<td{cls}>{body}</td>"
 
         return re.sub(r'<td(?: class="[^"]*")?>(.*?)</td>', td, out)
@@ -131,7 +134,7 @@ def _figure(case: dict[str, Any], rows: pd.DataFrame, path: Path) -> Path | None
                   aspect="auto")
         for _, r in rows.iterrows():
             i, j = labels.index(r["label"]), levels.index(r["level"])
-            ax.text(j, i, r["verdict"][:4] if r["verdict"] != "DIAGNOSED" else "DIAG", ha="center", va="center",
+            ax.text(j, i, _ABBR[r["verdict"]], ha="center", va="center",
                     fontsize=6, color=_COLOURS[r["verdict"]])
         ax.set_xticks(range(len(levels)), levels, rotation=60, ha="right", fontsize=7)
         ax.set_yticks(range(len(labels)), labels, fontsize=7)
@@ -141,7 +144,7 @@ def _figure(case: dict[str, Any], rows: pd.DataFrame, path: Path) -> Path | None
 
         cmap = matplotlib.colormaps["tab10" if len(labels) <= 10 else "tab20"]
         fig, ax = plt.subplots(figsize=(7.5, 4.5))
-        markers = {"PASS": "o", "DEGRADED": "s", "DIAGNOSED": "x", "FAIL": "X"}
+        markers = {"PASS": "o", "DEGRADED": "s", "DIAGNOSED": "x", "NOT MEASURED": "+", "FAIL": "X"}
         pos = {lv: (_as_float(lv) if numeric else float(i)) for i, lv in enumerate(levels)}
         xs_all = [pos[v] for v in levels]
         vals = pd.to_numeric(rows["value"], errors="coerce")
@@ -171,7 +174,7 @@ def _figure(case: dict[str, Any], rows: pd.DataFrame, path: Path) -> Path | None
         ax.set_ylabel(rows["measure"].mode().iloc[0] if len(rows) else case["measure"])
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=6, ncol=2 if len(labels) > 8 else 1, loc="best")
-        ax.set_title("o PASS   s DEGRADED   x DIAGNOSED (drawn at the bottom)   X FAIL", fontsize=8)
+        ax.set_title("o PASS   s DEGRADED   x DIAGNOSED, + NOT MEASURED (drawn at the bottom)   X FAIL", fontsize=8)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
@@ -193,12 +196,14 @@ def render_stability(out: str | Path) -> dict[str, Any]:
     figures: list[Path] = []
     counts = {v: int((table["verdict"] == v).sum()) for v in VERDICTS}
     doc.para(f"{len(table)} verdicts over {table['case'].nunique()} cases and {table['label'].nunique()} method "
-             f"labels: " + ", ".join(f"{v} {counts[v]}" for v in ("PASS", "DIAGNOSED", "DEGRADED", "FAIL")) +
+             f"labels: " + ", ".join(f"{v} {counts[v]}" for v in ("PASS", "DIAGNOSED", "DEGRADED", "NOT MEASURED",
+                                                                  "FAIL")) +
              f". Ran in {meta.get('seconds', float('nan')):.0f} s (runs found in the cache take no time) with "
              f"`{meta.get('command', '')}`, meshverify {meta.get('version', '?')}, {meta.get('created', '')}.")
     doc.para("PASS: finite, ok and within the case's accuracy bound. DIAGNOSED: refused at load or stopped with a "
              "message naming the cause and a fix. DEGRADED: finite and ok but outside the bound (the number is the "
-             "factor). FAIL: silent (NaN/inf in the record, ok with a missing quantity, an energy blow-up not "
+             "factor). NOT MEASURED: finite and ok, but the run has nothing the case's criterion can compare (no error "
+             "norm, reference quantity or conserved energy): counted apart, never a PASS. FAIL: silent (NaN/inf in the record, ok with a missing quantity, an energy blow-up not "
              "stopped, an unexpected exception, past the time budget).")
     doc.heading("FAIL first")
     fails = table[table["verdict"] == "FAIL"]

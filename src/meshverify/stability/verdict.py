@@ -1,4 +1,4 @@
-"""One verdict per (case, method label, level): PASS, DIAGNOSED, DEGRADED or FAIL.
+"""One verdict per (case, method label, level): PASS, DIAGNOSED, NOT MEASURED, DEGRADED or FAIL.
 
 The order of the checks (``classify``):
 
@@ -13,8 +13,10 @@ The order of the checks (``classify``):
 4. a non-finite number anywhere in the record (errors, quantities, dynamics, history, timings),
    a quantity without a value, or a run past its time budget: FAIL (silent);
 5. otherwise the case's own criterion (``Case.judge``): PASS (within its accuracy bound),
-   DEGRADED (finite and ok, outside it, with the factor) or FAIL (e.g. an energy blow-up that no
-   monitor stopped).
+   DEGRADED (finite and ok, outside it, with the factor), NOT MEASURED (finite and ok, but the
+   run has nothing the criterion can compare: counted apart, never a PASS) or FAIL (e.g. an energy
+   blow-up that no monitor stopped). A PASS or DEGRADED without a finite number is a FAIL: no
+   verdict passes without a measurement.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from .registry import Judgement
 __all__ = ["VERDICTS", "classify", "nonfinite_paths", "screen"]
 
 #: worst first (the order of the matrix's cell colour and of the summary)
-VERDICTS = ("FAIL", "DEGRADED", "DIAGNOSED", "PASS")
+VERDICTS = ("FAIL", "DEGRADED", "NOT MEASURED", "DIAGNOSED", "PASS")
 _DIAGNOSES = ("SceneError", "SolveError", "MeshverifyError")
 _PREFIX = re.compile(r"^([A-Za-z_][A-Za-z0-9_.]*(Error|Exception|Interrupt|Warning|Exit)): ")
 #: the runner's last guards against NaN (meshverify.run): they stop a NaN from being reported as ok,

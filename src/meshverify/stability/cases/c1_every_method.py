@@ -5,10 +5,13 @@ a free body, a problem without an exact solution, an explicit-only problem) must
 give finite numbers or be refused with a message that names the cause and a fix. The scene is
 what a new user would write: the problem and the method by name, a coarse grid (h = the
 domain's smallest extent / 8) and ``[effects] dynamics = {}`` when the pair can only run
-explicitly. Criterion: PASS when the run is finite and ok and its worst relative error (energy
-or L2 norm, and each quantity against its reference) is at most 25 % on that coarse grid;
-DEGRADED above (the number is that error); DIAGNOSED when refused at load or stopped with a
-diagnosis; FAIL when silent (a NaN quantity with status ok, a traceback, past 900 s).
+explicitly; the manufactured problem gets an exact solution (``MANUFACTURED``). Criterion: PASS
+when the run is finite and ok and its worst relative error (energy or L2 norm, and each quantity
+against its reference) is at most 25 % on that coarse grid; an explicit run with neither is
+measured by what it must conserve, its energy balance (drift at most 5 %); DEGRADED above (the
+number is that error or drift); NOT MEASURED when the run has none of these (counted apart, never
+a PASS); DIAGNOSED when refused at load or stopped with a diagnosis; FAIL when silent (a NaN
+quantity with status ok, a traceback, past 900 s).
 """
 
 from __future__ import annotations
@@ -21,6 +24,11 @@ from ..registry import Case, CaseRun, Judgement, Outcome, register_case
 from ._common import label_of
 
 BOUND = 0.25
+#: the energy balance drift (``Trajectory.energy_drift``) an explicit run without a reference may show
+DRIFT_BOUND = 0.05
+#: the manufactured problem's exact fields (smooth, non-polynomial, so no method reproduces them exactly)
+MANUFACTURED = {"poisson": {"u": "sin(pi*x)*sin(pi*y)"},
+                "elasticity": {"ux": "0.01*sin(pi*x)*cos(pi*y)", "uy": "0.01*cos(pi*x)*sin(pi*y)"}}
 #: seconds per run (a loaded 2-core machine: the slowest default pair, SPH on the oscillating plate, takes ~3 min)
 BUDGET = 900.0
 QUICK = ("bar_1d", "patch_linear", "plate_tension", "timoshenko_beam")
@@ -53,7 +61,9 @@ def expand(levels: Sequence[str], quick: bool) -> list[CaseRun]:
     for name, method in sorted(available_methods().items()):
         for problem in levels:
             spacing, explicit = _spacing_and_explicit(problem, method)
-            scene = {"problem": {"name": problem}, "method": {"name": name},
+            fields = MANUFACTURED["poisson" if "poisson" in method.kinds else "elasticity"] \
+                if problem == "manufactured" else {}
+            scene = {"problem": {"name": problem, **fields}, "method": {"name": name},
                      "nodes": {"kind": "grid", "spacing": spacing}, "outputs": {"vtu": False}}
             if explicit:
                 scene["effects"] = {"dynamics": {}}
@@ -63,7 +73,7 @@ def expand(levels: Sequence[str], quick: bool) -> list[CaseRun]:
 
 def judge(o: Outcome, outcomes: list[Outcome]) -> Judgement:
     rec = o.record
-    worst, what = 0.0, "no error norm or quantity to compare (finite and ok)"
+    worst, what = None, ""
     errs = rec.get("errors") or {}
     for norm in ("energy", "l2"):
         if norm in errs:
@@ -71,10 +81,18 @@ def judge(o: Outcome, outcomes: list[Outcome]) -> Judgement:
             break
     for name, q in (rec.get("quantities") or {}).items():
         r = q.get("rel_error")
-        if r is not None and math.isfinite(r) and abs(r) > worst:
+        if r is not None and math.isfinite(r) and (worst is None or abs(r) > worst):
             worst, what = abs(float(r)), f"{name} relative error"
-    verdict = "PASS" if worst <= BOUND else "DEGRADED"
-    return Judgement(verdict, worst, "error", BOUND, f"worst: {what} {worst:.3g} (bound {BOUND:g})")
+    if worst is not None:
+        verdict = "PASS" if worst <= BOUND else "DEGRADED"
+        return Judgement(verdict, worst, "error", BOUND, f"worst: {what} {worst:.3g} (bound {BOUND:g})")
+    drift = (rec.get("dynamics") or {}).get("energy_drift")
+    if drift is not None and math.isfinite(drift):  # no reference: what the run must conserve
+        verdict = "PASS" if drift <= DRIFT_BOUND else "DEGRADED"
+        return Judgement(verdict, float(drift), "energy drift", DRIFT_BOUND,
+                         f"no error norm or reference quantity; energy balance drift {drift:.3g} (bound {DRIFT_BOUND:g})")
+    return Judgement("NOT MEASURED", None, "", None,
+                     "finite and ok, but nothing to compare: no error norm, no quantity with a reference, no energy balance")
 
 
 register_case(Case(
@@ -82,6 +100,7 @@ register_case(Case(
     hard="pairs nobody chose: a method on a problem it was not written for must run or be refused with a diagnosis",
     knob="problem", levels=_problems(), quick_levels=QUICK,
     criterion=f"finite, ok and worst relative error (norm or quantity) <= {BOUND:g} on a coarse grid (h = "
-              "smallest extent / 8): PASS; above: DEGRADED; refused at load or stopped with a message: DIAGNOSED",
+              f"smallest extent / 8), or without either an energy balance drift <= {DRIFT_BOUND:g}: PASS; above: "
+              "DEGRADED; none of these: NOT MEASURED; refused at load or stopped with a message: DIAGNOSED",
     expand=expand, judge=judge, measure="error",
     duration="full: about 2 min; --quick: 20 s"))
