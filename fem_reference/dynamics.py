@@ -257,9 +257,11 @@ def cantilever_transient(vy0: Callable[[np.ndarray], np.ndarray], t_end: float, 
     the balance 1/2 v^T M v + 1/2 u^T K u - F . u (the same as before without a load).
 
     ``vy0`` maps points (n, 2) to y-velocities (n,); it is interpolated at the u_y dofs (zero on
-    the clamped edge). Time step: dt defaults to T_1 / 200 with T_1 the first modal period on the
-    same mesh; the run takes n_steps = max(ceil(t_end / dt), n_samples - 1) steps of
-    dt_used = t_end / n_steps <= dt. Newmark (beta = 1/4, gamma = 1/2), K_eff = K + M / (beta dt^2)
+    the clamped edge). Time step: the given ``dt`` as it is (Newmark's average acceleration is
+    unconditionally stable; its period error grows as (omega dt)^2 / 12), or T_1 / 200 with T_1 the
+    first modal period on the same mesh; the run takes n_steps = ceil(t_end / dt) steps and ends at
+    n_steps dt >= t_end (as the fixed-step Verlet loop does). Sampling is the recorder's business:
+    ``n_samples`` times spread over the steps (every step when there are fewer), never the step. Newmark (beta = 1/4, gamma = 1/2), K_eff = K + M / (beta dt^2)
     factored once (SuperLU, minimum-degree ordering of K_eff + K_eff^T), per step
     K_eff u_{n+1} = M (u_n / (beta dt^2) + v_n / (beta dt) + (1/(2 beta) - 1) a_n),
     a_{n+1} = (u_{n+1} - u_n) / (beta dt^2) - v_n / (beta dt) - (1/(2 beta) - 1) a_n,
@@ -285,8 +287,8 @@ def cantilever_transient(vy0: Callable[[np.ndarray], np.ndarray], t_end: float, 
     period_modal = float(2.0 * np.pi / np.sqrt(lam[0]))
     if dt is None:
         dt = period_modal / 200.0
-    n_steps = max(math.ceil(t_end / dt - 1e-9), n_samples - 1)
-    dt = t_end / n_steps
+    n_steps = max(1, math.ceil(t_end / dt - 1e-9))
+    n_samples = min(n_samples, n_steps + 1)
 
     ydofs = np.flatnonzero(comp == 1)
     vals = np.asarray(vy0(basis.doflocs[:, ydofs].T.copy()), float)
@@ -357,6 +359,7 @@ def cantilever_transient(vy0: Callable[[np.ndarray], np.ndarray], t_end: float, 
         "period_from_crossings": crossing_period(t_all, tip_all),
         "period_modal": period_modal,
         "dt": float(dt),
+        "t_end": float(t_all[-1]),
         "n_steps": int(n_steps),
         "n_dof": int(len(free)),
     }

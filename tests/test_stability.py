@@ -287,3 +287,33 @@ def test_every_method_gives_the_manufactured_problem_its_exact_solution():
     for r in runs:
         scene = scene_from_dict(r.scene)  # not refused for a missing u any more
         assert scene.problem.name == "manufactured"
+
+
+def test_a_step_verdict_reads_the_step_that_ran_and_fails_a_replaced_one():
+    """Issue 23: the FEM Newmark path once replaced every dt above t_end / 399 by t_end / 399."""
+    from meshverify.stability.cases import c4_explicit_step as c4
+    from meshverify.stability.registry import Outcome
+
+    scene = {"effects": {"dynamics": {"dt": 2e-3}}}
+    run = CaseRun("fem-P1", 1.5, scene, meta={"dt_cfl1": 2e-3 / 1.5})
+    replaced = {"status": "ok", "dynamics": {"dt": 7.0034e-4, "energy_drift": 2.3e-11}, "quantities": {}}
+    j = c4.judge(Outcome(run, replaced), [])
+    assert j.verdict == "FAIL" and j.message.startswith("the method replaced the requested step: asked dt = 0.002")
+    honest = {"status": "ok", "dynamics": {"dt": 2e-3, "energy_drift": 2.3e-11}, "quantities": {}}
+    j = c4.judge(Outcome(run, honest), [])
+    assert j.verdict == "PASS" and j.value == pytest.approx(1.5, rel=1e-12)
+
+
+def test_the_newmark_transient_runs_the_step_it_is_given():
+    import meshverify as mv
+
+    for dt in (2e-3, 2.2e-2):  # 0.28 s: 140 and 13 steps, below and far below the 400 samples
+        scene = mv.scene_from_dict({"problem": {"name": "oscillating_plate"}, "method": {"name": "fem"},
+                                    "nodes": {"spacing": 0.01}, "outputs": {"vtu": False},
+                                    "effects": {"dynamics": {"dt": dt}}})
+        asked_end = scene.build_problem().t_end()
+        r = mv.run(scene)
+        assert r.status == "ok" and r.record["dynamics"]["dt"] == dt
+        steps = r.record["dynamics"]["steps"]
+        assert (steps - 1) * dt < asked_end <= steps * dt + 1e-12  # the first step past t_end, of the given dt
+        assert r.record["dynamics"]["t_end"] == pytest.approx(steps * dt, rel=1e-12)

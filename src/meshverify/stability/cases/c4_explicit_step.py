@@ -19,8 +19,12 @@ finished: energy-balance drift (``dynamics.energy_drift``, max |H - H_0| / max(K
 with status ok is an energy blow-up nobody stopped: FAIL; dt above the stable step (ratio > 1)
 with a bounded drift: DEGRADED (the stable-step estimate is conservative by at least that ratio, or
 the run was too short for the unstable mode to grow from round-off); drift above 5 %: DEGRADED;
-otherwise PASS. An implicit integrator (FEM: Newmark average acceleration, no stable step) PASSes
-at any step with a drift below 5 %, its period error stated. The number is dt / dt_stable.
+otherwise PASS. The number is the step that ran (from the record) over the stable step; a run
+whose recorded step differs from the requested ``effects.dynamics.dt`` replaced it: FAIL. An
+implicit integrator (FEM: Newmark average acceleration, no stable step) PASSes a fixed step with a
+drift below 5 %, the number its step over the cfl = 1 step of the baseline and the period error
+stated (it grows with the step); its step does not follow ``cfl``, so the cfl case is NOT
+MEASURED for it (the runs at every cfl are the same run).
 """
 
 from __future__ import annotations
@@ -75,12 +79,23 @@ def follow_dt(o: Outcome) -> list[CaseRun]:
 def judge(o: Outcome, outcomes: list[Outcome]) -> Judgement:
     dyn = o.record.get("dynamics") or {}
     drift = dyn.get("energy_drift")
-    if dyn.get("dt_ratio") is not None:
-        ratio, how = float(dyn["dt_ratio"]), "dt / dt_stable"
-    elif dyn.get("dt") is not None and dyn.get("dt_critical"):
-        ratio, how = float(dyn["dt"]) / float(dyn["dt_critical"]), "dt / dt_stable"
-    else:  # an integrator without a stable step (FEM: implicit Newmark, average acceleration)
-        ratio, how = float(o.run.level), "requested step ratio (implicit: the method has no stable step)"
+    asked = ((o.run.scene.get("effects") or {}).get("dynamics") or {}).get("dt")
+    ran = dyn.get("dt")
+    if asked is not None and (ran is None or abs(float(ran) - float(asked)) > 1e-12 * float(asked)):
+        return Judgement("FAIL", None if ran is None else float(ran) / float(asked), "dt ran / dt asked", 1.0,
+                         f"the method replaced the requested step: asked dt = {float(asked):.6g}, the run recorded "
+                         f"dt = {ran if ran is None else f'{float(ran):.6g}'}")
+    implicit = dyn.get("dt_ratio") is None and not dyn.get("dt_critical")
+    if not implicit:
+        ratio, how = (float(dyn["dt_ratio"]) if dyn.get("dt_ratio") is not None
+                      else float(ran) / float(dyn["dt_critical"])), "dt / dt_stable (the step that ran)"
+    elif asked is not None and o.run.meta.get("dt_cfl1"):
+        ratio, how = float(ran) / float(o.run.meta["dt_cfl1"]), ("dt that ran / the baseline's cfl = 1 step "
+                                                                "(implicit Newmark: no stable step)")
+    else:  # the implicit step does not follow cfl: the runs at every cfl are one run
+        return Judgement("NOT MEASURED", None, "", None,
+                         f"implicit integrator: its step does not follow cfl (dt = {float(ran):.4g}, "
+                         f"{dyn.get('dt_source', 'its own rule')}), so this cfl level asks nothing of it")
     q = "; ".join(f"{k} rel. error {v['rel_error']:.3g}" for k, v in (o.record.get("quantities") or {}).items()
                   if v.get("rel_error") is not None)
     facts = f"{how} = {ratio:.3g}, energy drift {drift if drift is None else f'{drift:.3g}'}" + (f"; {q}" if q else "")
@@ -88,9 +103,9 @@ def judge(o: Outcome, outcomes: list[Outcome]) -> Judgement:
         return Judgement("FAIL", ratio, "dt ratio", None, "explicit run ok without an energy balance: " + facts)
     if drift > DRIFT_BLOWUP:
         return Judgement("FAIL", ratio, "dt ratio", 1.0, "energy blow-up not stopped (status ok): " + facts)
-    implicit = dyn.get("dt_ratio") is None and not dyn.get("dt_critical")
     if implicit and drift <= DRIFT_DEGRADED:
-        return Judgement("PASS", ratio, "dt ratio", None, "implicit integrator, stable at any step: " + facts)
+        return Judgement("PASS", ratio, "dt ratio", None, "implicit integrator, stable at any step (its period "
+                         "error grows with the step): " + facts)
     if ratio > 1.0:
         return Judgement("DEGRADED", ratio, "dt ratio", 1.0, "ran above the stable step with a bounded energy "
                          "balance (a conservative stable-step estimate, or an implicit integrator): " + facts)
