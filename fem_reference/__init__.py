@@ -112,7 +112,7 @@ def _solve_impact(ctx: RunContext):
     import numpy as np
 
     from meshverify.errors import SceneError
-    from meshverify.problems.taylor_bar import block_average
+    from meshverify.indicators import block_average
     from meshverify.solid.j2 import von_mises
     from meshverify.solution import ParticleSolution
 

@@ -46,7 +46,7 @@ def richardson(values: Sequence[float], ratio: float = 2.0) -> dict[str, float]:
 
 def cooks_problem():
     """The registered ``cooks_membrane`` problem (F = 1, E = 1, nu = 1/3, plane stress)."""
-    from meshverify.problems import make_problem
+    from meshverify.problem import make_problem
 
     return make_problem("cooks_membrane", {"F": 1.0})
 

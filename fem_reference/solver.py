@@ -52,7 +52,7 @@ from .solution import FemSolution
 
 if TYPE_CHECKING:
     from meshverify.context import RunContext
-    from meshverify.problems import Problem
+    from meshverify.problem import Problem
 
 __all__ = ["solve", "solve_on_mesh", "AUTO_DIRECT_LIMIT", "AMG_TOL", "scalar_element"]
 

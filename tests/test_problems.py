@@ -1,5 +1,6 @@
 """The problem library: exact fields are consistent (gradient, equilibrium, boundary data) and the
-known answers hold (Timoshenko tip deflection, Kirsch concentration, manufactured loads)."""
+known answers hold (Timoshenko tip deflection, Kirsch concentration, manufactured loads); the base
+classes and the registry (``meshverify.problem``) load no problem until one is asked for."""
 
 from __future__ import annotations
 
@@ -447,3 +448,21 @@ def test_manufactured_scene_loads_with_its_material():
     with pytest.raises(SceneError) as err:
         scene_from_dict({**base, "problem": {"name": "manufactured", "u": "x*yy"}})
     assert err.value.key == "problem.u"
+
+
+def test_the_base_classes_and_the_registry_load_no_problem_until_asked():
+    """``meshverify.problem`` (what methods, the norms and the run context name) imports no problem
+    and no method; its look-ups load the library on first use, the same classes as the library's API."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nimport meshverify.problem as p\nimport meshverify.indicators, meshverify.norms\n"
+            "loaded = sorted(m for m in sys.modules if m.startswith(('meshverify.problems', 'meshverify.rk', "
+            "'meshverify.sph', 'meshverify.pd', 'fem_reference')))\n"
+            "print(loaded, p.make_problem('poisson_sine').name, 'meshverify.problems.taylor_bar' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["[]", "poisson_sine", "True"]
+    from meshverify import problem
+
+    assert problem.available() == available() and problem.get_problem_class("taylor_bar") is get_problem_class(
+        "taylor_bar") and problem.Problem is Problem

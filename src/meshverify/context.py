@@ -12,8 +12,8 @@ import numpy as np
 
 if TYPE_CHECKING:
     from .nodes import NodeSet
-    from .problems import Problem
-    from .scene import Scene
+    from .problem import Problem
+    from .scene_values import Scene
 
 __all__ = ["PHASES", "RunContext"]
 
@@ -85,7 +85,8 @@ class RunContext:
         """
         from .effects import EFFECTS
 
-        names = [n for n in self.scene.effects if EFFECTS[n].body_force is not None or EFFECTS[n].nodal_force is not None]
+        names = [n for n in self.scene.effects
+                 if EFFECTS[n].body_force is not None or EFFECTS[n].nodal_force is not None]
         if not names:
             return None
         X = np.asarray(reference, float)

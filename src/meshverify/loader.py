@@ -22,8 +22,8 @@ from .errors import MeshverifyError, SceneError
 from .material import Material
 from .methods import Method, available_methods, get_method
 from .nodes import NODE_KINDS
-from .problems import Problem, available, get_problem_class, make_problem
-from .scene import FIELDS, NORMS, MethodSpec, NodeSpec, OutputSpec, ProblemSpec, Scene, _freeze
+from .problem import Problem, get_problem_class, make_problem
+from .scene_values import FIELDS, NORMS, MethodSpec, NodeSpec, OutputSpec, ProblemSpec, Scene, _freeze
 from .schema import REQUIRED, Option, check_unknown_keys, validate_table
 
 __all__ = ["load_scene", "scene_from_dict", "read_toml", "check_capabilities", "refusal", "TOP_KEYS"]
@@ -124,7 +124,8 @@ def node_keys(kind: str, extent: float | None = None) -> dict[str, Option]:
     if kind in ("perturbed", "random"):
         keys["seed"] = Option("int", 0, "random seed", low=0, low_inclusive=True, high=2**32, high_inclusive=False)
     if kind == "file":
-        keys["file"] = Option("str", doc="mesh file read with meshio (its points are the nodes), relative to the scene file")
+        keys["file"] = Option("str", doc="mesh file read with meshio (its points are the nodes), relative to the "
+                              "scene file")
     return keys
 
 
@@ -211,19 +212,6 @@ def check_capabilities(method: Method, problem: Problem, explicit: bool) -> None
     allowed = ("methods that can: " + ", ".join(others)) if others else \
         f"no installed method runs problem {problem.name!r} this way"
     raise SceneError(key, value, allowed, reason)
-
-
-def compatible_problems(method: Method, explicit: bool) -> list[str]:
-    """Names of the registered problems (at defaults) that ``method`` runs statically or explicitly."""
-    out = []
-    for name in sorted(available()):
-        try:
-            problem = make_problem(name)
-        except MeshverifyError:
-            continue  # a problem that needs parameters (manufactured)
-        if refusal(method, problem, explicit) is None:
-            out.append(name)
-    return out
 
 
 def scene_from_dict(data: dict[str, Any], source: str | None = None) -> Scene:

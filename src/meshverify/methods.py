@@ -20,8 +20,12 @@ from .errors import SceneError
 from .schema import Option
 
 if TYPE_CHECKING:
-    from .context import RunContext
     from .solution import Solution
+
+#: what a method's ``solve`` and ``free_operators`` receive: the run's ``meshverify.context.RunContext``,
+#: named here without importing it (the context takes the effects' terms from the effect registry,
+#: which checks methods: an import of the context here would close a circle, tests/test_layers.py)
+Context = Any
 
 __all__ = ["Method", "register_method", "get_method", "available_methods"]
 
@@ -54,7 +58,7 @@ class Method:
     """
 
     name: str
-    solve: Callable[[RunContext], Solution]
+    solve: Callable[[Context], Solution]
     options: dict[str, Option] | Callable[[], dict[str, Option]]
     effects: Mapping[str, frozenset[str]] | frozenset[str] = field(default_factory=dict)
     terms: Mapping[str, frozenset[str]] = field(default_factory=dict)
@@ -69,7 +73,7 @@ class Method:
     traction: bool = True
     check: Callable[[Any, dict[str, Any], dict[str, Any]], None] | None = None
     #: operators of a free body for `meshverify modes`: ctx -> {"K", "K_ref", "M", "rigid"}
-    free_operators: Callable[[RunContext], dict[str, Any]] | None = None
+    free_operators: Callable[[Context], dict[str, Any]] | None = None
     #: particle methods build their own particles (``meshverify.particles``) instead of the
     #: scene's node set, and return a ``ParticleSolution``
     particles: bool = False

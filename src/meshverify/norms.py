@@ -33,7 +33,7 @@ from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from .problems import Problem
+from .problem import Problem
 from .solution import Solution
 
 __all__ = ["integrate", "l2_norm", "error_norms", "nodal_error", "PATCH_TOL"]

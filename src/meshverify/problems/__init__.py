@@ -1,4 +1,5 @@
-"""The problem library: one module per problem, found by name through one registry.
+"""The problem library: one module per problem, each registered on import (the base classes and the
+registry's look-ups are ``meshverify.problem``, re-exported here).
 
 >>> sorted(available())[:2]
 ['cooks_membrane', 'free_square']
@@ -6,12 +7,8 @@
 
 from __future__ import annotations
 
-from typing import Any
-
-from ..errors import SceneError
-from ..material import Material
+from ..problem import BoundaryCondition, Problem, Quantity, available, get_problem_class, make_problem, register_problem
 from . import poisson_sine  # noqa: F401  (each import registers its problem)
-from .base import REGISTRY, BoundaryCondition, Problem, Quantity, register_problem
 
 for _module in (
     "poisson_nonsym",
@@ -39,25 +36,3 @@ for _module in (
 
 __all__ = ["BoundaryCondition", "Problem", "Quantity", "available", "get_problem_class", "make_problem",
            "register_problem"]
-
-
-def available() -> dict[str, type[Problem]]:
-    """name -> problem class, for every registered problem."""
-    return dict(REGISTRY.problems)
-
-
-def get_problem_class(name: str) -> type[Problem]:
-    try:
-        return REGISTRY.problems[name]
-    except KeyError:
-        raise SceneError("problem.name", name, sorted(REGISTRY.problems), "is an unknown problem") from None
-
-
-def make_problem(name: str, params: dict[str, Any] | None = None, material: Material | None = None) -> Problem:
-    """Build a problem with default parameters updated by ``params`` (already validated)."""
-    cls = get_problem_class(name)
-    full = {k: opt.default for k, opt in cls.parameters.items()}
-    full.update(params or {})
-    if cls.resolve_kind(full) == "elasticity" and material is None:
-        material = Material(**cls.default_material)
-    return cls(full, material)

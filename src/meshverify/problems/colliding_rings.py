@@ -17,8 +17,8 @@ from typing import ClassVar
 import numpy as np
 
 from ..geometry import QuadDomain
+from ..problem import BoundaryCondition, Problem, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, register_problem
 
 __all__ = ["CollidingRings"]
 

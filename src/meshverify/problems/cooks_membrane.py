@@ -22,8 +22,8 @@ from typing import ClassVar
 import numpy as np
 
 from ..geometry import QuadDomain
+from ..problem import BoundaryCondition, Problem, Quantity, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, Quantity, register_problem
 
 __all__ = ["CooksMembrane", "REFERENCE_UY", "VERTICES"]
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 from typing import ClassVar
 
 from ..geometry import QuadDomain
-from .base import Problem, register_problem
+from ..problem import Problem, register_problem
 
 __all__ = ["FreeSquare"]
 

@@ -60,8 +60,8 @@ import numpy as np
 
 from ..errors import NotMeasurableError, SceneError
 from ..geometry import PolygonDomain
+from ..problem import BoundaryCondition, Problem, Quantity, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, Quantity, register_problem
 
 __all__ = ["KalthoffWinkler", "crack_direction_angle", "crack_path_angle", "straight_crack_damage"]
 

@@ -49,8 +49,8 @@ from sympy.parsing.sympy_parser import convert_xor, parse_expr, standard_transfo
 from ..errors import SceneError
 from ..geometry import Domain, PolygonDomain, QuadDomain
 from ..material import Material
+from ..problem import Problem, register_problem
 from ..schema import Option
-from .base import Problem, register_problem
 
 __all__ = ["Manufactured", "FUNCTIONS", "parse_expression"]
 

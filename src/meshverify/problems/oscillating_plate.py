@@ -26,8 +26,8 @@ from typing import ClassVar
 import numpy as np
 
 from ..geometry import QuadDomain
+from ..problem import BoundaryCondition, Problem, Quantity, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, Quantity, register_problem
 
 __all__ = ["OscillatingPlate", "first_mode_shape", "period_from_crossings", "KL1"]
 

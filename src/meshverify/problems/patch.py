@@ -35,7 +35,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..geometry import QuadDomain
-from .base import Problem, register_problem
+from ..problem import Problem, register_problem
 
 __all__ = ["PatchLinear", "PatchQuadratic"]
 

@@ -28,8 +28,8 @@ import numpy as np
 
 from ..errors import SceneError
 from ..geometry import QuadDomain
+from ..problem import BoundaryCondition, Problem, Quantity, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, Quantity, register_problem
 
 __all__ = ["PlateCenterCrack", "width_factor"]
 

@@ -38,8 +38,8 @@ import numpy as np
 
 from ..errors import SceneError
 from ..geometry import QuarterPlateWithHole
+from ..problem import BoundaryCondition, Problem, Quantity, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, Quantity, register_problem
 
 __all__ = ["PlateWithHole", "kirsch_stress"]
 

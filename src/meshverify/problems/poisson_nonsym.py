@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry import QuadDomain
-from .base import Problem, register_problem
+from ..problem import Problem, register_problem
 
 __all__ = ["PoissonNonsym"]
 

@@ -32,10 +32,8 @@ L_f 21.470 / 21.466 / 21.462 mm (Richardson 21.46; literature 21.4-21.7), R_f 7.
 remaining 0.30 %: the balance closes to 0.03 %). With the face held on the wall (lift_off = false):
 L_f 21.43 / 21.42 / 21.415 mm, R_f 7.12 / 7.18 / 7.21 mm (``REFERENCE_NO_LIFT_OFF``).
 
-``spurious_mode_indicator``: the relative rms of each node's displacement minus the value at that node
-of a linear least-squares fit to its neighbours (within 1.6 spacings, the node itself excluded):
-zero for any linear field, O(h^2) for a smooth one, order one where a checkerboard (hourglass,
-DNI zero-energy) pattern lives.
+``spurious_mode_indicator`` and ``block_average`` live in ``meshverify.indicators`` (the methods
+that compute them at their own points import them there) and are re-exported here.
 """
 
 from __future__ import annotations
@@ -45,13 +43,13 @@ from typing import ClassVar
 
 import numpy as np
 
-from ..errors import SceneError
 from ..geometry import QuadDomain
+from ..indicators import block_average, spurious_mode_indicator
+from ..problem import BoundaryCondition, Problem, Quantity, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, Quantity, register_problem
 
-__all__ = ["TaylorBar", "REFERENCE", "REFERENCE_NO_LIFT_OFF", "block_average", "block_mask",
-           "spurious_mode_indicator", "kinetic_energy0"]
+__all__ = ["TaylorBar", "REFERENCE", "REFERENCE_NO_LIFT_OFF", "block_average", "spurious_mode_indicator",
+           "kinetic_energy0"]
 
 #: the independent axisymmetric FEM figures (issue 14): per level 5 x 50, 10 x 100, 20 x 200 and Richardson
 REFERENCE = {
@@ -68,73 +66,10 @@ REFERENCE_NO_LIFT_OFF = {
     "eps_p_max": {"levels": (3.14, 3.29, 3.32)},
 }
 _SOURCE = "independent axisymmetric FEM (mean-dilatation Q4, Jaumann, kinematic wall), issue 14"
-BLOCK_R, BLOCK_Z = 0.2, 0.02  # the block: R <= 0.2 R0, Z - Z_face <= 0.02 L0
-
-
-def block_mask(points: np.ndarray, R0: float, L0: float, z_face: float = 0.0) -> np.ndarray:
-    """(m,) mask of reference points (m, 2) = (R, Z) in the block R <= 0.2 R0, Z - z_face <= 0.02 L0
-    (boundaries included up to 1e-9 relative, so nodal points on the block's edges count)."""
-    p = np.asarray(points, float)
-    return (p[:, 0] <= BLOCK_R * R0 * (1 + 1e-9)) & (p[:, 1] - z_face <= BLOCK_Z * L0 * (1 + 1e-9))
-
-
-def block_average(points: np.ndarray, weights: np.ndarray, values: np.ndarray, R0: float, L0: float,
-                  z_face: float = 0.0) -> float:
-    """sum_block w v / sum_block w over the points (m, 2) with weights (m,) and values (m,) in the
-    block (``block_mask``); nan when no point lies in it."""
-    mask = block_mask(points, R0, L0, z_face)
-    w = np.asarray(weights, float)[mask]
-    if not len(w) or np.sum(w) <= 0:
-        return float("nan")
-    return float(np.sum(w * np.asarray(values, float)[mask]) / np.sum(w))
-
-
 def kinetic_energy0(R0: float, L0: float, v0: float, rho: float, axisymmetric: bool = True) -> float:
     """E0 = 1/2 m v0^2: m = rho pi R0^2 L0 (axisymmetric) or rho R0 L0 per unit thickness (the half plate)."""
     volume = np.pi * R0**2 * L0 if axisymmetric else R0 * L0
     return 0.5 * rho * volume * v0**2
-
-
-def spurious_mode_indicator(X: np.ndarray, u: np.ndarray, spacing: float, radius: float = 1.6) -> float:
-    """sqrt(sum_I |u_I - p_I(X_I)|^2) / sqrt(sum_I |u_I - mean(u)|^2), where p_I is the linear
-    least-squares fit a + B (X - X_I) to the displacements of the neighbours J != I with
-    |X_J - X_I| <= radius * spacing (equal weights). X, u (n, 2); returns a float >= 0.
-
-    A linear field gives 0 (round-off), a smooth field O((h / L)^2), a checkerboard u_I = (-1)^(i+j) e
-    about 1 (and more): the indicator of spurious zero-energy modes. Stacked 3 x 3 normal equations,
-    one per node (no Python loop over nodes); a node with fewer than 3 non-collinear neighbours is
-    compared with the mean of its neighbours instead.
-    """
-    from scipy.spatial import cKDTree
-
-    X = np.asarray(X, float)
-    u = np.asarray(u, float).reshape(len(X), -1)
-    if not (spacing > 0):
-        raise SceneError("spacing", spacing, "a number > 0")
-    pairs = cKDTree(X).query_pairs(radius * spacing, output_type="ndarray")
-    if not len(pairs):
-        return float("nan")
-    i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-    j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-    n = len(X)
-    d = (X[j] - X[i]) / spacing  # (m, 2), scaled for conditioning
-    basis = np.column_stack([np.ones(len(i)), d])  # (m, 3): fit a + b . d
-    A = np.zeros((n, 3, 3))
-    np.add.at(A, i, basis[:, :, None] * basis[:, None, :])
-    rhs = np.zeros((n, 3, u.shape[1]))
-    np.add.at(rhs, i, basis[:, :, None] * u[j][:, None, :])
-    count = A[:, 0, 0]
-    ok = np.linalg.cond(A) < 1e8
-    fit = np.zeros_like(u)
-    if ok.any():
-        fit[ok] = np.linalg.solve(A[ok], rhs[ok])[:, 0, :]
-    bad = ~ok & (count > 0)
-    fit[bad] = rhs[bad, 0, :] / count[bad, None]
-    has = count > 0
-    res = (u - fit)[has]
-    ref = u[has] - u[has].mean(axis=0)
-    den = float(np.sqrt(np.sum(ref * ref)))
-    return float(np.sqrt(np.sum(res * res)) / den) if den > 0 else float("nan")
 
 
 def _final(history: dict, name: str) -> float:

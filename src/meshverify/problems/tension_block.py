@@ -20,8 +20,9 @@ from typing import ClassVar
 import numpy as np
 
 from ..geometry import QuadDomain
+from ..indicators import growth_diagnosis
+from ..problem import BoundaryCondition, Problem, Quantity, register_problem
 from ..schema import Option
-from .base import BoundaryCondition, Problem, Quantity, register_problem
 
 __all__ = ["TensionBlock"]
 
@@ -78,8 +79,7 @@ class TensionBlock(Problem):
         return float(self.duration)
 
     def _diagnosis(self, solution) -> dict:
-        from ..sph.solid import growth_diagnosis  # the analysis shared with the SPH stability monitor
-
+        """``indicators.growth_diagnosis`` of the run: its rms-deviation history and final displacements."""
         h = solution.history
         spacing = float(np.sqrt(np.mean(solution.fields["volume"])))
         return growth_diagnosis(h["t"], h["rms_deviation"], solution.nodes, solution.values, spacing)

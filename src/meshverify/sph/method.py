@@ -17,13 +17,14 @@ import numpy as np
 from ..context import RunContext
 from ..dynamics import Constraint, integrate, time_step
 from ..errors import SceneError
+from ..indicators import growth_diagnosis
 from ..kernels import SPH_KERNELS, sph_support
 from ..methods import Method, register_method
 from ..particles import make_particles
 from ..schema import Option
 from ..solid.j2 import von_mises
 from ..solution import ParticleSolution
-from .solid import TotalLagrangian, UpdatedLagrangian, growth_diagnosis
+from .solid import TotalLagrangian, UpdatedLagrangian
 
 __all__ = ["OPTIONS", "solve"]
 

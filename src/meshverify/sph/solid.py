@@ -51,7 +51,7 @@ from ..kernels import SPH_KERNEL_CODES, sph_kernel, sph_shape_scalar, sph_suppor
 from ..neighbors import find_pairs
 from ..solid.j2 import J2_BLOCK, j2_point
 
-__all__ = ["TotalLagrangian", "UpdatedLagrangian", "KERNEL_CODES", "growth_diagnosis"]
+__all__ = ["TotalLagrangian", "UpdatedLagrangian", "KERNEL_CODES"]
 
 KERNEL_CODES = SPH_KERNEL_CODES
 _shape = sph_shape_scalar  # the shared compiled kernel (meshverify.kernels)
@@ -67,21 +67,30 @@ def _rel(xi: np.ndarray, xj: np.ndarray, box: np.ndarray, periodic: bool) -> tup
     return dx, dy
 
 
+@njit(cache=True, inline="always")
+def _defgrad_at(i, indptr, cols, G, sgn, V, u):
+    """The in-plane deformation gradient of particle i, F_i = I + sum_j V_j (S_ij u_j - u_i) (x) G_ij
+    (S_ij = diag(sgn_ij, 1): a mirror neighbour's u_x is reversed), as (F00, F01, F10, F11): the one
+    sum of the elastic and the plastic kernels."""
+    F00, F01, F10, F11 = 1.0, 0.0, 0.0, 1.0
+    for k in range(indptr[i], indptr[i + 1]):
+        j = cols[k]
+        d0, d1 = V[j] * (sgn[k] * u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
+        F00 += d0 * G[k, 0]
+        F01 += d0 * G[k, 1]
+        F10 += d1 * G[k, 0]
+        F11 += d1 * G[k, 1]
+    return F00, F01, F10, F11
+
+
 @njit(parallel=True, cache=True)
-def _tl_forces(indptr, cols, G, rev, V, u, lam, mu, S0, f_out, F_out, P_out):
+def _tl_forces(indptr, cols, G, rev, sgn, V, u, lam, mu, S0, f_out, F_out, P_out):
     """Total-Lagrangian forces f_out (n, 2), deformation gradients F_out and first Piola
     stresses P_out (n, 2, 2); returns the strain energy."""
     n = len(V)
     w = np.zeros(n)
     for i in prange(n):
-        F00, F01, F10, F11 = 1.0, 0.0, 0.0, 1.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = cols[k]
-            d0, d1 = V[j] * (u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
-            F00 += d0 * G[k, 0]
-            F01 += d0 * G[k, 1]
-            F10 += d1 * G[k, 0]
-            F11 += d1 * G[k, 1]
+        F00, F01, F10, F11 = _defgrad_at(i, indptr, cols, G, sgn, V, u)
         E00 = 0.5 * (F00 * F00 + F10 * F10 - 1.0)
         E11 = 0.5 * (F01 * F01 + F11 * F11 - 1.0)
         E01 = 0.5 * (F00 * F01 + F10 * F11)
@@ -112,18 +121,13 @@ def _tl_forces(indptr, cols, G, rev, V, u, lam, mu, S0, f_out, F_out, P_out):
 
 @njit(parallel=True, cache=True)
 def _tl_defgrad(indptr, cols, G, V, u, F_out):
-    """Plane-strain deformation gradients F_out (n, 3, 3): the in-plane block
-    I + sum_j V_j (u_j - u_i) (x) G_ij (the sum of ``_tl_forces``), F_zz = 1, no out-of-plane shear."""
+    """Plane-strain deformation gradients F_out (n, 3, 3) of a particle set without mirror pairs: the
+    in-plane block ``_defgrad_at``, F_zz = 1, no out-of-plane shear (the deformation-gradient half of
+    the J2 kernel, for its tests)."""
     n = len(V)
+    sgn = np.ones(len(cols))
     for i in prange(n):
-        F00, F01, F10, F11 = 1.0, 0.0, 0.0, 1.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = cols[k]
-            d0, d1 = V[j] * (u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
-            F00 += d0 * G[k, 0]
-            F01 += d0 * G[k, 1]
-            F10 += d1 * G[k, 0]
-            F11 += d1 * G[k, 1]
+        F00, F01, F10, F11 = _defgrad_at(i, indptr, cols, G, sgn, V, u)
         F_out[i, 0, 0], F_out[i, 0, 1], F_out[i, 0, 2] = F00, F01, 0.0
         F_out[i, 1, 0], F_out[i, 1, 1], F_out[i, 1, 2] = F10, F11, 0.0
         F_out[i, 2, 0], F_out[i, 2, 1], F_out[i, 2, 2] = 0.0, 0.0, 1.0
@@ -154,21 +158,14 @@ def _tl_forces_from_P(indptr, cols, G, rev, sgn, V, P, f_out):
 @njit(cache=True, error_model="numpy")
 def _tl_plastic_block(b, indptr, cols, G, sgn, V, u, F_p, F_c, sig, ep, lam, mu, sy, hard, P, D, dis_p, dis_c,
                       scratch):
-    """Particles of block b: F_c from u (as ``_tl_defgrad``), the J2 update from (F_p, sig, ep), the
+    """Particles of block b: F_c from u (``_defgrad_at``), the J2 update from (F_p, sig, ep), the
     accumulated dissipation; returns the block's stored elastic energy sum V J sigma:C^-1:sigma / 2."""
     n = len(V)
     E = mu * (3.0 * lam + 2.0 * mu) / (lam + mu)
     nu = lam / (2.0 * (lam + mu))
     w = 0.0
     for i in range(b * J2_BLOCK, min(n, (b + 1) * J2_BLOCK)):
-        F00, F01, F10, F11 = 1.0, 0.0, 0.0, 1.0
-        for k in range(indptr[i], indptr[i + 1]):
-            j = cols[k]
-            d0, d1 = V[j] * (sgn[k] * u[j, 0] - u[i, 0]), V[j] * (u[j, 1] - u[i, 1])
-            F00 += d0 * G[k, 0]
-            F01 += d0 * G[k, 1]
-            F10 += d1 * G[k, 0]
-            F11 += d1 * G[k, 1]
+        F00, F01, F10, F11 = _defgrad_at(i, indptr, cols, G, sgn, V, u)
         F_c[i, 0, 0], F_c[i, 0, 1], F_c[i, 0, 2] = F00, F01, 0.0
         F_c[i, 1, 0], F_c[i, 1, 1], F_c[i, 1, 2] = F10, F11, 0.0
         F_c[i, 2, 0], F_c[i, 2, 1], F_c[i, 2, 2] = 0.0, 0.0, 1.0
@@ -543,8 +540,6 @@ class TotalLagrangian(_Base):
     def _init_plasticity(self, yield_stress: float, hardening: float) -> None:
         n = len(self.X)
         self.plasticity = (float(yield_stress), float(hardening))
-        self.E3 = self.mu * (3 * self.lam + 2 * self.mu) / (self.lam + self.mu)
-        self.nu3 = self.lam / (2 * (self.lam + self.mu))
         eye = np.broadcast_to(np.eye(3), (n, 3, 3))
         sig0 = np.zeros((n, 3, 3))
         sig0[:, :2, :2] = self.S0  # the prestress, Cauchy = second Piola-Kirchhoff at F = I
@@ -622,7 +617,7 @@ class TotalLagrangian(_Base):
             energy = _tl_forces_1d(self.indptr, self.cols, self.G, self.rev, self.V, np.ascontiguousarray(u),
                                    self.lam + 2 * self.mu, self._f, self._F, self._P)
             return Forces(self._f.copy(), None, float(energy))
-        energy = _tl_forces(self.indptr, self.cols, self.G, self.rev, self.V, np.ascontiguousarray(u),
+        energy = _tl_forces(self.indptr, self.cols, self.G, self.rev, self.sgn, self.V, np.ascontiguousarray(u),
                             self.lam, self.mu, self.S0, self._f, self._F, self._P)
         return Forces(self._f.copy(), None, float(energy))
 
@@ -761,40 +756,3 @@ class UpdatedLagrangian(_Base):
         vol = self.mass / self.rho
         elastic = np.einsum("nab,nab->n", self.S, self.S) / (4 * self.mu) + dp ** 2 / (2 * self.K)
         return float(np.sum(vol * elastic) - self.p_init * (vol.sum() - self.V.sum()))
-
-
-def growth_diagnosis(t: np.ndarray, rms: np.ndarray, X: np.ndarray, u: np.ndarray, spacing: float) -> dict:
-    """Growth of a perturbation and its dominant mode.
-
-    t, rms: history of the rms deviation from the lattice; X (n, 2) lattice positions, u (n, 2)
-    final displacements (mean removed here). Returns the growth factor rms(t_end) / rms(0); the
-    e-folding rate of an exponential fitted (log rms linear in t) to the growth phase, the samples
-    between 2 rms(0) and half the largest rms (before a growing mode saturates), or to the last
-    half of the run when there is no such phase; ``exponential`` when the factor exceeds 2 and the
-    fit explains > 90 % of the variance of log rms there; and the dominant Fourier mode of u on
-    the lattice: |k| components in units of pi / dx and the longitudinal share |k.U|^2 / (|k|^2 |U|^2)
-    (1 = particles moving along k, as in the pairing mode)."""
-    t, rms = np.asarray(t, float), np.asarray(rms, float)
-    factor = float(rms[-1] / rms[0])
-    peak = int(np.argmax(rms))
-    window = (rms >= 2 * rms[0]) & (rms <= 0.5 * rms[peak]) & (np.arange(len(t)) < peak)
-    if window.sum() < 5:
-        window = t >= 0.5 * t[-1]
-    y = np.log(rms[window])
-    coef = np.polyfit(t[window], y, 1)
-    r2 = 1.0 - (y - np.polyval(coef, t[window])).var() / max(y.var(), 1e-300)
-    ij = np.rint((X - X.min(axis=0)) / spacing).astype(int)
-    nx, ny = ij.max(axis=0) + 1
-    grid = np.zeros((nx, ny, 2))
-    grid[ij[:, 0], ij[:, 1]] = u - u.mean(axis=0)
-    U = np.fft.fft2(grid, axes=(0, 1))
-    power = (np.abs(U) ** 2).sum(axis=2)
-    power[0, 0] = 0.0
-    a, b = np.unravel_index(np.argmax(power), power.shape)
-    k = np.array([2 * np.fft.fftfreq(nx)[a], 2 * np.fft.fftfreq(ny)[b]])  # units of pi/dx
-    Uk = U[a, b]
-    long_share = float(np.abs(k @ Uk) ** 2 / max((k @ k) * np.sum(np.abs(Uk) ** 2), 1e-300))
-    return {"growth_factor": factor, "growth_rate": float(coef[0]), "exponential": bool(factor > 2 and r2 > 0.9),
-            "window": [float(t[window][0]), float(t[window][-1])],
-            "mode_k": [float(abs(k[0])), float(abs(k[1]))], "mode_longitudinal_share": long_share,
-            "mode": "longitudinal" if long_share > 0.5 else "transverse"}
