@@ -51,13 +51,6 @@ class ParticleSet:
     def n_body(self) -> int:
         return int(self.body.sum())
 
-    def in_layer(self, *parts: str) -> np.ndarray:
-        """Mask of the particles in any of the layers of ``parts``."""
-        mask = np.zeros(len(self.x), bool)
-        for p in parts:
-            mask |= self.layers[p]
-        return mask
-
     def near(self, part: str, distance: float, domain) -> np.ndarray:
         """Mask of the body particles within ``distance`` of ``part`` (inside the body)."""
         return self.body & (domain.part_distance(part, self._xy) <= distance + 1e-9 * self.spacing)

@@ -192,13 +192,14 @@ def j2_update(F_old, F_new, sigma, eps_p, E, nu, yield_stress, hardening, P_out,
             j2_point(p, F_old, F_new, sigma, eps_p, lam, mu, yield_stress, H, P_out, dissipation_out, scratch)
 
 
-@njit(parallel=True, cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy")
 def elastic_energy(sigma, F, weights, E, nu):
     """Total stored elastic energy sum_q w_q J_q ((1 + nu) sigma_q : sigma_q - nu tr(sigma_q)^2) / (2 E),
     the compiled sum of ``elastic_energy_density`` times reference weights w (q,) (volumes); a float.
-    sigma, F: (q, 3, 3)."""
+    sigma, F: (q, 3, 3). A serial sum in point order: a parallel reduction would make the recorded
+    energy depend on the number of threads (at round-off), which follows the machine's load."""
     total = 0.0
-    for p in prange(F.shape[0]):
+    for p in range(F.shape[0]):
         J = (
             F[p, 0, 0] * (F[p, 1, 1] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 1])
             - F[p, 0, 1] * (F[p, 1, 0] * F[p, 2, 2] - F[p, 1, 2] * F[p, 2, 0])

@@ -45,9 +45,8 @@ class RigidWall:
     ``friction``: Coulomb coefficient mu >= 0 (kinematic impulse form, see the module docstring).
     Call ``enforce(x, v, m, dt, t)`` after each drift (in place), or let a model call it from its
     ``post_drift``. State: ``touched`` (n,) bool, ``impulse`` (normal impulse so far), ``t_first``,
-    ``t_last`` (first and last time the wall acted, nan before), ``n_active`` (nodes acted on in
-    the last call), ``kinetic_removed`` (sum of the kinetic energy of the removed velocities, for
-    information; the balance uses the integrator's W_c).
+    ``t_last`` (first and last time the wall acted, nan before); the kinetic energy it removes is
+    the integrator's constraint work W_c.
     """
 
     def __init__(self, point: Sequence[float], normal: Sequence[float], lift_off: bool = True,
@@ -69,8 +68,6 @@ class RigidWall:
         self.impulse = 0.0
         self.t_first = math.nan
         self.t_last = math.nan
-        self.n_active = 0
-        self.kinetic_removed = 0.0
 
     @classmethod
     def from_params(cls, params: dict) -> RigidWall:
@@ -91,7 +88,6 @@ class RigidWall:
         behind = d < 0.0
         act = behind | self.touched if not self.lift_off else behind
         idx = np.flatnonzero(act)
-        self.n_active = len(idx)
         if not len(idx):
             return idx
         nx, ny = self.normal
@@ -103,7 +99,6 @@ class RigidWall:
         # nodes that are behind the wall but moving out keep their velocity (dvn = 0)
         v[idx, 0] += dvn * nx
         v[idx, 1] += dvn * ny
-        mi = m[idx]
         if self.friction > 0.0:
             vt0, vt1 = v[idx, 0] - (v[idx, 0] * nx + v[idx, 1] * ny) * nx, \
                 v[idx, 1] - (v[idx, 0] * nx + v[idx, 1] * ny) * ny
@@ -114,9 +109,7 @@ class RigidWall:
             v[idx, 1] -= scale * vt1
             x[idx, 0] -= dt * scale * vt0
             x[idx, 1] -= dt * scale * vt1
-            self.kinetic_removed += 0.5 * float(np.sum(mi * ((speed * speed) - (speed - cut) ** 2)))
-        self.kinetic_removed += 0.5 * float(np.sum(mi * (vn * vn - (vn + dvn) ** 2)))
-        self.impulse += float(np.sum(mi * dvn))
+        self.impulse += float(np.sum(m[idx] * dvn))
         if (dvn != 0).any() or (dpen != 0).any():
             if math.isnan(self.t_first):
                 self.t_first = t
