@@ -91,15 +91,18 @@ def _solve_dynamics(ctx: RunContext):
                                    body_force=ctx.body_force if ctx.scene.effects else None)
     with ctx.phase("post"):
         modes = cantilever_modes(n_modes=1, **geo)
-        ctx.notes.append(f"fem dynamics: {element}, {res['n_dof']} free dofs, {res['n_steps']} Newmark steps of "
-                         f"dt = {res['dt']:.4g}; first modal period {modes['period'][0]:.6g} s; energy drift "
-                         f"{res['energy_drift']:.2e}")
         history = {"t": res["t"], "tip_uy": res["tip_uy"], "balance": res["energy"]}
         x = res["vertices"]
         u = res["u_vertices"] if res["u_vertices"] is not None else np.zeros_like(x)
         fields = {"velocity": res["v_vertices"] if res["v_vertices"] is not None else np.zeros_like(x)}
-        info = {"steps": res["n_steps"], "dt": res["dt"], "energy_drift": res["energy_drift"],
-                "modal_period": float(modes["period"][0]), "t_end": float(t_end)}
+        # the step that ran is the step asked for (effects.dynamics.dt) or T_1 / 200; cfl does not apply
+        info = {"steps": res["n_steps"], "dt": res["dt"], "dt_requested": dyn.get("dt"), "integrator": "newmark",
+                "dt_source": "effects.dynamics.dt" if dyn.get("dt") else "T_1 / 200 (implicit: cfl does not apply)",
+                "energy_drift": res["energy_drift"], "modal_period": float(modes["period"][0]),
+                "t_end": res["t_end"]}
+        ctx.notes.append(f"fem dynamics: {element}, {res['n_dof']} free dofs, {res['n_steps']} Newmark steps of "
+                         f"dt = {res['dt']:.4g} ({info['dt_source']}); first modal period {modes['period'][0]:.6g} s; "
+                         f"energy drift {res['energy_drift']:.2e}")
     return ParticleSolution("fem", x, u, fields, history, [], info)
 
 
@@ -187,6 +190,10 @@ FEM_METHOD = Method(
     # transient of the plate takes body forces only, so the method offers what both apply
     terms={"static": frozenset({"body_force"}), "explicit": frozenset({"body_force"})},
     reference=True,
+    footprint=lambda o, dimension, n: (4.0, 19.0) if o.get("element", "P1") in ("P2", "Q2") else (1.0, 9.0),
+    direct_solve=lambda o, explicit: not explicit,
+    patch_row=lambda o: {"integration": o.get("element", "P1"), "order": int(o.get("element", "P1")[1]),
+                         "cells": None, "variant": o.get("element", "P1")},
     order=_order,
     label=lambda o: f"fem-{o.get('element', 'P1')}",
     analyses=frozenset({"static", "explicit"}),

@@ -18,7 +18,6 @@ between modules and between packages (``meshverify.rk`` as one node, ``fem_refer
 from __future__ import annotations
 
 import ast
-import warnings
 from pathlib import Path
 
 import pytest
@@ -28,27 +27,6 @@ ROOTS = {"meshverify": REPO / "src" / "meshverify", "fem_reference": REPO / "fem
 
 METHODS = ("meshverify.rk", "meshverify.sph", "meshverify.pd", "fem_reference")
 PROBLEM_LIBRARY = "meshverify.problems"
-
-# Known circles and arrows, removed by the scheme refactor (issue 22 item 2, rk/ and integration/):
-# delete each entry when its part lands (a stale entry is reported as a warning).
-REMOVED_BY_THE_SCHEME_REFACTOR_CYCLES = {
-    "rk.method <-> rk.explicit": frozenset({"meshverify.rk.method", "meshverify.rk.explicit"}),
-}
-REMOVED_BY_THE_SCHEME_REFACTOR_PACKAGE_CYCLES = {
-    "integration <-> rk (integration.* import rk.shape, rk.* import integration)":
-        frozenset({"meshverify.integration", "meshverify.rk"}),
-}
-REMOVED_BY_THE_SCHEME_REFACTOR_ARROWS = {
-    "rk.explicit -> problems.taylor_bar (spurious_mode_indicator: meshverify.indicators)":
-        ("meshverify.rk.explicit", "meshverify.problems.taylor_bar"),
-}
-# Known circle, removed when run.py and studies.py read the version from meshverify.version instead of
-# the package (``from . import __version__``; the package's __init__ imports the API, which imports them).
-REMOVED_BY_THE_VERSION_MODULE_CYCLES = {
-    "meshverify -> api -> run, patch, studies -> meshverify (__version__)":
-        frozenset({"meshverify", "meshverify.api", "meshverify.patch", "meshverify.run", "meshverify.studies"}),
-}
-
 
 def _modules() -> dict[str, Path]:
     """Dotted name -> file of every module of the two packages (a package's __init__ under the package's name)."""
@@ -168,17 +146,8 @@ def _a_circle(component: list[str], graph: dict[str, set[str]]) -> str:
     return " <-> ".join(component)
 
 
-def _check_circles(graph: dict[str, set[str]], allowed: dict[str, frozenset[str]], level: str) -> None:
-    bad, used = [], set()
-    for component in _circles(graph):
-        names = [name for name, group in allowed.items() if set(component) <= group]
-        if names:
-            used.update(names)
-        else:
-            bad.append(f"{_a_circle(component, graph)}   (all of: {', '.join(component)})")
-    stale = sorted(set(allowed) - used)
-    if stale:
-        warnings.warn(f"{level} allow-list entries no longer needed (delete them): {stale}", stacklevel=2)
+def _check_circles(graph: dict[str, set[str]], level: str) -> None:
+    bad = [f"{_a_circle(c, graph)}   (all of: {', '.join(c)})" for c in _circles(graph)]
     assert not bad, f"import circles between {level}:\n  " + "\n  ".join(bad)
 
 
@@ -191,10 +160,9 @@ def _family(name: str) -> str | None:
 
 
 def test_no_circle_between_modules(house):
-    """No module reaches itself through its imports (the known ones of the scheme refactor aside)."""
+    """No module reaches itself through its imports."""
     graph = {name: ours for name, (ours, _) in house.items()}
-    _check_circles(graph, {**REMOVED_BY_THE_SCHEME_REFACTOR_CYCLES, **REMOVED_BY_THE_VERSION_MODULE_CYCLES},
-                   "modules")
+    _check_circles(graph, "modules")
 
 
 def test_no_circle_between_packages(house):
@@ -205,15 +173,13 @@ def test_no_circle_between_packages(house):
     for name, (ours, _) in house.items():
         unit = _unit(name, names)
         graph.setdefault(unit, set()).update(u for u in (_unit(t, names) for t in ours) if u != unit)
-    _check_circles(graph, {**REMOVED_BY_THE_SCHEME_REFACTOR_PACKAGE_CYCLES, **REMOVED_BY_THE_VERSION_MODULE_CYCLES},
-                   "packages")
+    _check_circles(graph, "packages")
 
 
 def test_no_arrow_against_the_layers(house):
     """Methods import no problem of the library, problems no method, the norms no problem, methods not
     each other; only fem_reference imports scikit-fem."""
-    allowed = set(REMOVED_BY_THE_SCHEME_REFACTOR_ARROWS.values())
-    bad, used = [], set()
+    bad = []
     for name, (ours, theirs) in sorted(house.items()):
         family = _family(name)
         for target in sorted(ours):
@@ -226,17 +192,10 @@ def test_no_arrow_against_the_layers(house):
                 why = "the norms import the problem library (meshverify.problem has the base class)"
             elif family and _family(target) not in (None, family):
                 why = "a method imports another method"
-            if why is None:
-                continue
-            if (name, target) in allowed:
-                used.add((name, target))
-            else:
+            if why is not None:
                 bad.append(f"{name} -> {target}: {why}")
         if "skfem" in theirs and not _under(name, "fem_reference"):
             bad.append(f"{name} -> skfem: only fem_reference imports scikit-fem")
-    stale = sorted(k for k, arrow in REMOVED_BY_THE_SCHEME_REFACTOR_ARROWS.items() if arrow not in used)
-    if stale:
-        warnings.warn(f"arrow allow-list entries no longer needed (delete them): {stale}", stacklevel=2)
     assert not bad, "arrows against the layers:\n  " + "\n  ".join(bad)
 
 

@@ -12,12 +12,8 @@ The Python API (``meshverify.api``), e.g.::
 
 import sys
 import types
-from importlib.metadata import PackageNotFoundError, version
 
-try:
-    __version__ = version("meshverify")
-except PackageNotFoundError:  # running from a source tree that was not installed
-    __version__ = "0.0.0+unknown"
+from .version import __version__
 
 _API = ("Result", "load_scene", "scene_from_dict", "run", "study", "patch", "modes")
 __all__ = ["__version__", *_API]

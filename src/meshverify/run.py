@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .atomic import atomic_path, write_json_atomic
 from .context import RunContext
 from .errors import MeshverifyError, SceneError, SolveError

@@ -51,7 +51,7 @@ from typing import Any
 
 import numpy as np
 
-from . import __version__
+from .version import __version__
 from .errors import MeshverifyError, SceneError
 from .fingerprint import code_fingerprint, dependencies, difference
 from .loader import read_toml, resolve_paths, scene_from_dict

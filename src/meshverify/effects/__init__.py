@@ -37,7 +37,6 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Any, ClassVar
 
-
 from ..errors import SceneError
 from ..methods import Method, available_methods
 from ..schema import Option, validate_table

@@ -8,17 +8,14 @@ spurious low-energy modes and fails the linear patch test (Beissel & Belytschko 
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import scipy.sparse as sp
 
 from ..geometry import Domain
 from ..nodes import NodeSet
-from ..rk.shape import RKShape
 from . import Scheme, register_scheme
 from .cells import cell_geometry, nodal_volumes
-from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators
+from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators, ShapeFn
 
 __all__ = ["dni_rule", "dni_explicit", "nodal_boundary"]
 
@@ -40,7 +37,7 @@ def nodal_boundary(domain: Domain, nodes: NodeSet, name: str) -> tuple[np.ndarra
     return idx, normal, weights
 
 
-def dni_rule(domain: Domain, nodes: NodeSet, shape_fn: Callable[[np.ndarray, bool], RKShape]) -> IntegrationRule:
+def dni_rule(domain: Domain, nodes: NodeSet, shape_fn: ShapeFn) -> IntegrationRule:
     sh = shape_fn(nodes.points, True)
     Phi = sh.matrix()
     Bx, By = sh.gradient_matrices()

@@ -11,18 +11,15 @@ linear patch test fails by a small amount that shrinks with the order.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 import scipy.sparse as sp
 import shapely
 
 from ..geometry import Domain, _triangle_rule, gauss_legendre_01
 from ..nodes import NodeSet
-from ..rk.shape import RKShape
 from ..schema import Option
 from . import Scheme, register_scheme
-from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators
+from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators, ShapeFn
 
 __all__ = ["gauss_points", "gauss_rule", "gauss_explicit"]
 
@@ -68,7 +65,7 @@ def gauss_points(
 def gauss_rule(
     domain: Domain,
     nodes: NodeSet,
-    shape_fn: Callable[[np.ndarray, bool], RKShape],
+    shape_fn: ShapeFn,
     order: int = 4,
     cells: int | None = None,
     offset: float = 0.0,

@@ -11,12 +11,19 @@ products (K = sum_q w_q B_q^T D B_q), so the schemes differ only in where and ho
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
 
-__all__ = ["Operators", "BoundaryOperators", "IntegrationRule", "ExplicitOperators"]
+__all__ = ["Operators", "BoundaryOperators", "IntegrationRule", "ExplicitOperators", "ShapeFn"]
+
+#: the shape functions a scheme samples: ``shape_fn(points (m, 2), derivatives: bool)`` returns an
+#: object with ``matrix()`` (m, n) and, with derivatives, ``gradient_matrices()`` ((m, n), (m, n));
+#: RKPM's is ``rk.shape.shape_function_of`` (named here, not imported: the schemes sit below rk)
+ShapeFn = Callable[[np.ndarray, bool], Any]
 
 
 @dataclass(frozen=True)

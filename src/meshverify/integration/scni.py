@@ -27,7 +27,6 @@ Linear fields give E_S = E_L exactly, so the patch test still passes.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,10 +34,9 @@ import scipy.sparse as sp
 
 from ..geometry import Domain, gauss_legendre_01
 from ..nodes import NodeSet
-from ..rk.shape import RKShape
 from . import Scheme, register_scheme
 from .cells import cell_edges, cell_geometry, nodal_volumes, triangle_integrals
-from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators
+from .rule import BoundaryOperators, ExplicitOperators, IntegrationRule, Operators, ShapeFn
 from .voigt import linear_stiffness, voigt_operators
 
 __all__ = ["scni_rule", "scni_explicit", "smoothed_cells", "SmoothedCells", "SubCells", "cell_edges"]
@@ -79,7 +77,7 @@ class SmoothedCells:
     subcells: SubCells | None
 
 
-def smoothed_cells(domain: Domain, nodes: NodeSet, shape_fn: Callable[[np.ndarray, bool], RKShape], n_edge: int,
+def smoothed_cells(domain: Domain, nodes: NodeSet, shape_fn: ShapeFn, n_edge: int,
                    axisymmetric: bool = False, subcells: bool = False) -> SmoothedCells:
     """The SCNI smoothing of the module doc (omega = r when ``axisymmetric``), with the sub-cell
     deviations when ``subcells``."""
@@ -173,7 +171,7 @@ def _subcells(x, geo, pts, w, omega, normal, Phi_e, Bx, By, hoop, shape_fn, n_ed
 def scni_rule(
     domain: Domain,
     nodes: NodeSet,
-    shape_fn: Callable[[np.ndarray, bool], RKShape],
+    shape_fn: ShapeFn,
     n_edge: int = 2,
     stabilization: float | None = None,
 ) -> IntegrationRule:

@@ -247,7 +247,7 @@ def bar_impact_rk(R0: float = 3.2e-3, L0: float = 32.4e-3, v0: float = 227.0, n_
     deformed positions of the nodes X_I + u_h(X_I) (RK is not interpolating: u_h(X_I) = sum_J
     phi_J(X_I) d_J, not d_I), ``L_f``, ``R_f``, ``indicator`` (``spurious_mode_indicator``) and
     ``node_steps_per_s``; ``indicator_fit``: the project's indicator on u_h(X_I) (neighbour linear
-    fit, ``problems.taylor_bar``). ``jitter``, ``seed``: perturbed interior nodes (``bar_nodes``);
+    fit, ``indicators``). ``jitter``, ``seed``: perturbed interior nodes (``bar_nodes``);
     ``lumping``: see ``rk_operators``.
 
     Essential and contact conditions act on the nodal coefficients, as in meshfree explicit codes:
@@ -345,9 +345,9 @@ def _constraints(problem, nodes: NodeSet, axisymmetric: bool):
 
 def _fit_indicator(X: np.ndarray, u: np.ndarray, spacing: float) -> float:
     """The project's spurious-mode indicator (linear least-squares fit to the neighbours within 1.6
-    spacings; ``meshverify.problems.taylor_bar.spurious_mode_indicator``), nan if unavailable."""
+    spacings; ``meshverify.indicators.spurious_mode_indicator``), nan if unavailable."""
     try:
-        from ..problems.taylor_bar import spurious_mode_indicator as fit_indicator
+        from ..indicators import spurious_mode_indicator as fit_indicator
     except ImportError:
         return float("nan")
     return fit_indicator(X, u, spacing)
@@ -367,7 +367,7 @@ def solve_explicit(ctx):
     values), von_mises, volume (V_I); info: the trajectory summary, energies (kinetic, elastic,
     plastic, contact loss, initial kinetic), L_f, R_f, eps_p_block (0.2 R x 0.02 L corner block),
     eps_p_max, spurious_mode_indicator (the project's: u_h(X_I) against a linear fit to its
-    neighbours, ``problems.taylor_bar.spurious_mode_indicator``, as for FEM), rk_smoothing_residual
+    neighbours, ``indicators.spurious_mode_indicator``, as for FEM), rk_smoothing_residual
     (``spurious_mode_indicator`` here, on the coefficients), node_steps_per_s.
     """
     from ..dynamics import integrate, time_step

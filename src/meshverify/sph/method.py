@@ -10,6 +10,7 @@ own pair loop that runs only when declared. Formulas in ``meshverify.sph.solid``
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -235,6 +236,9 @@ register_method(Method(
     kinds=frozenset({"elasticity"}), particles=True,
     label=lambda o: "sph-ul" if o.get("formulation") == "updated_lagrangian" else "sph-tl",
     dimensions=frozenset({1, 2}), analyses=frozenset({"explicit"}), free_body=True, traction=False,
+    footprint=lambda o, dimension, n: (1.0, max(1.0, {1: 2.0, 2: math.pi, 3: 4 * math.pi / 3}[dimension]
+                                                * (2.0 * float(o.get("h_ratio", 1.3))) ** dimension)),
+    size_options=lambda o: ("method.h_ratio",),
     description="SPH for elastic solids: total-Lagrangian (corrected gradients) or updated-Lagrangian "
                 "(Gray et al. 2001), explicit velocity Verlet",
 ))

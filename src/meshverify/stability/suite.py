@@ -37,7 +37,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from .. import __version__
+from ..version import __version__
 from ..errors import MeshverifyError, SceneError
 from ..fingerprint import code_fingerprint, dependencies, difference, key_of, source_hash
 from .registry import Case, CaseRun, Outcome, available_cases, get_case
