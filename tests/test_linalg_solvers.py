@@ -75,8 +75,12 @@ def test_amg_agrees_with_superlu(scni_system):
 def test_direct_is_superlu(scni_system):
     K, f, points, ref = scni_system
     info = {}
-    assert _rel(linalg.spd_solve(K, f, points, "direct", info), ref) < 1e-12
+    x = linalg.spd_solve(K, f, points, "direct", info)
     assert info["solver"] == "superlu"
+    # SuperLU itself, with the ordering superlu_ordering picks (in symmetric mode; against the default COLAMD
+    # ordering the two differ by round-off of another pivot order, not of another solver)
+    same = spla.splu(sp.csc_matrix(K), permc_spec=linalg.superlu_ordering(sp.csc_matrix(K))).solve(f)
+    assert _rel(x, same) < 1e-13 and _rel(x, ref) < 1e-10  # measured 1.8e-14 (symmetric mode) and 1.2e-12
 
 
 @pytest.mark.parametrize(("n", "cholmod", "pardiso", "expected"), [
