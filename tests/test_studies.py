@@ -73,9 +73,13 @@ def test_results_table_and_failure_recorded(local_run):
     assert meta["expected_rates"] == {"fem-P1": {"l2": 2.0, "h1": 1.0}} and meta["environment"]["packages"]
 
 
+#: columns the machine measures besides times and memory: its load, its cores, whether it was loaded
+MACHINE_COLUMNS = ("load_start", "load_end", "cpus", "loaded")
+
+
 def _unmeasured(table: pd.DataFrame) -> pd.DataFrame:
-    """The table without what a machine measures (times, memory), which differs between runs."""
-    return table.drop(columns=[c for c in table if c.startswith("t_") or c.endswith("_mb")])
+    """The table without what a machine measures (times, memory, load), which differs between runs."""
+    return table.drop(columns=[c for c in table if c.startswith("t_") or c.endswith("_mb") or c in MACHINE_COLUMNS])
 
 
 def test_cache_resume_and_force(local_run):
@@ -92,6 +96,21 @@ def test_cache_resume_and_force(local_run):
     assert (resumed["ran"], resumed["cached"]) == (2, 4)
     pd.testing.assert_frame_equal(_unmeasured(resumed["table"]), _unmeasured(first["table"]))
     assert run_study(study, out, force=True, progress=False)["ran"] == 6
+
+
+def test_the_cache_comparison_ignores_the_machine_load(tmp_path, monkeypatch):
+    """Issue 28: the same timed study under two different load readings gives the same table once
+    what the machine measures is left out (the flaky comparison compared load_start)."""
+    import os
+
+    timed = {**SMALL, "repeat": 2}
+    tables = []
+    for load in (0.5, 37.0):
+        monkeypatch.setattr(os, "getloadavg", lambda load=load: (load, load, load))
+        tables.append(run_study(study_from_dict(timed), tmp_path / "timed", force=True, progress=False)["table"])
+        assert set(pd.to_numeric(tables[-1]["load_start"], errors="coerce").dropna()) == {load}
+    assert tables[1]["loaded"].any() and not tables[0]["loaded"].any()  # 37 > the cores: marked
+    pd.testing.assert_frame_equal(_unmeasured(tables[1]), _unmeasured(tables[0]))
 
 
 @pytest.mark.slow
