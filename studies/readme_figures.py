@@ -109,8 +109,6 @@ UNRECORDED = [
     ("88 with their parameters", "pytest's count on the clean clone of commit ae522e5"),
     ("`python -m pytest -q -m \"not slow\"`, 796 tests", "pytest's count on the clean clone of commit ae522e5"),
     ("`--quick`: 202 verdicts in 116 s", "a quick run of session 3, not shipped"),
-    ("18.6 min in all", "the wall time of the shipped Taylor-bar study; study.json does not record it yet"),
-    ("the times 1.4 to 1.7 times session 3's", "against the Taylor-bar report of session 3 (git history)"),
 ]
 
 #: numbers that are not results: (regular expression over README.md, why)
