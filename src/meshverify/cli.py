@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from .version import __version__
 from .errors import MeshverifyError, SceneError
+from .version import __version__
 
 __all__ = ["main"]
 
@@ -62,8 +62,39 @@ def format_result(record: dict[str, Any]) -> str:
         lines.append("effects  " + ", ".join(f"{k} {effect_times[k]:.3f}s" if k in effect_times else k
                                              for k in record["effects"]) + "   (within the phases above)")
     for note in record.get("notes", []):
-        lines.append(f"note     {note}")
+        lines.append(f"note     {_readable(str(note))}")
     return "\n".join(lines)
+
+
+def _readable(text: str) -> str:
+    """A note with every Python dict literal in it written as "key value, key value" (a record's
+    notes may carry a rule's facts as a dict: ``{'points': 861, 'edges': np.int64(2520)}`` becomes
+    ``points 861, edges 2520``)."""
+    import re
+
+    def value(v: str) -> str:
+        v = v.strip()
+        v = re.sub(r"^(?:np|numpy)\.\w+\((.*)\)$", r"\1", v)  # np.int64(12) -> 12
+        return v.strip("'\"")
+
+    def words(m: re.Match) -> str:
+        pairs = re.findall(r"""['"]([^'"]*)['"]\s*:\s*((?:[^,()]|\([^()]*\))+)""", m.group(1))
+        if not pairs and m.group(1).strip():
+            return m.group(0)
+        return ", ".join(f"{k} {value(v)}" for k, v in pairs) or "none"
+
+    return re.sub(r"\{([^{}]*)\}", words, text)
+
+
+def _quiet(args: argparse.Namespace) -> bool:
+    """``-q``: errors only (no summary lines, no "wrote" lines; what --json asks for is still printed)."""
+    return bool(getattr(args, "quiet", False))
+
+
+def _say(args: argparse.Namespace, text: str, file=None) -> None:
+    """Print a line that is not an error (silent under ``-q``)."""
+    if not _quiet(args):
+        print(text, file=file if file is not None else sys.stdout)
 
 
 def _check_out(out: str | None, key: str = "--out") -> None:
@@ -213,7 +244,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     record = run_scene(scene, args.out)
     if args.json:
         print(json.dumps({k: v for k, v in record.items() if k != "traceback"}, indent=2, default=str))
-    else:
+    elif not _quiet(args):
         print(format_result(record))
         if args.out:
             from .run import OUTPUT_FILES
@@ -221,6 +252,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             extra = [f for f in OUTPUT_FILES if (Path(args.out) / f).exists()]  # a run removes its stale ones
             print(f"wrote    {args.out}/result.json" + "".join(", " + f for f in extra))
     if record["status"] != "ok":
+        if _quiet(args) and not args.json:
+            print(f"error: run {record['status']}: {record.get('error') or 'no diagnosis recorded'}", file=sys.stderr)
         if args.debug and record.get("traceback"):
             print(record["traceback"], file=sys.stderr)
         return 1
@@ -228,7 +261,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 
 def _cmd_patch(args: argparse.Namespace) -> int:
-    from .patch import format_rows, patch_cases, run_patch_suite
+    from .patch import patch_cases, run_patch_suite
 
     node_sets = []
     for kind in args.nodes.split(","):
@@ -246,7 +279,7 @@ def _cmd_patch(args: argparse.Namespace) -> int:
 
     from .feedback import progress_bar
 
-    bar = progress_bar(total, "patch runs", unit="run", quiet=args.json)
+    bar = progress_bar(total, "patch runs", unit="run", quiet=args.json or _quiet(args))
 
     def progress(done: int, total: int = total) -> None:
         bar.update(done - bar.n)
@@ -257,8 +290,8 @@ def _cmd_patch(args: argparse.Namespace) -> int:
         bar.close()
     if args.json:
         print(json.dumps(rows, indent=2))
-    else:
-        print(format_rows(rows))
+    elif not _quiet(args):
+        print(format_patch(rows))
     if args.junit:
         def variant(r: dict) -> str:
             return f"patch.{r['method']}-{r['variant']}" + (f"-{r['cells']}" if r.get("cells") else "")
@@ -277,6 +310,43 @@ def _cmd_patch(args: argparse.Namespace) -> int:
     return 0
 
 
+def _basis(r: dict[str, Any]) -> str:
+    """The basis of a patch row in words: an RKPM row's reproducing basis, a FEM row's element order."""
+    basis = r.get("basis")
+    if basis is None and r.get("method") == "fem":
+        basis = r.get("order")  # the element's polynomial order (P1: 1, P2: 2)
+    return {1: "linear", 2: "quadratic", 3: "cubic"}.get(basis, "-" if basis is None else str(basis))
+
+
+def format_patch(rows: list[dict[str, Any]], tol: float | None = None) -> str:
+    """The patch table with each row's basis, then the pass rule (tolerance) and the pass/fail counts
+    per patch problem and in all. A quadratic patch is reproduced exactly only by a quadratic basis
+    with an integration that is consistent to that order, so its FAIL rows say which they had."""
+    from .patch import PATCH_TOL
+
+    tol = PATCH_TOL if tol is None else tol
+    head = (f"{'problem':16s} {'method':6s} {'integration':11s} {'order':>5s} {'cells':10s} {'basis':9s} "
+            f"{'nodes':10s} {'max error':>10s} {'L2 error':>10s}  result")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        res = "PASS" if r["passed"] else ("FAIL" if r["status"] == "ok" else f"ERROR: {r['error']}")
+        lines.append(f"{r['problem']:16s} {r['method']:6s} {str(r['integration'] or '-'):11s} "
+                     f"{str(r['order'] or '-'):>5s} {str(r['cells'] or '-'):10s} {_basis(r):9s} {r['nodes'][:10]:10s} "
+                     f"{r['max_error']:10.2e} {r['l2_error']:10.2e}  {res}")
+    lines.append("")
+    lines.append(f"pass: relative L2 error and relative max error (max |u_h - u| over max |u|) both below {tol:g}")
+    for problem in dict.fromkeys(r["problem"] for r in rows):
+        mine = [r for r in rows if r["problem"] == problem]
+        passed = sum(1 for r in mine if r["passed"])
+        errors = sum(1 for r in mine if not r["passed"] and r["status"] != "ok")
+        bases = ", ".join(dict.fromkeys(_basis(r) for r in mine if r["method"] != "fem"))
+        lines.append(f"{problem}: {passed} of {len(mine)} pass, {len(mine) - passed - errors} FAIL"
+                     + (f", {errors} ERROR" if errors else "") + (f" (RKPM basis: {bases})" if bases else ""))
+    passed = sum(1 for r in rows if r["passed"])
+    lines.append(f"in all: {passed} pass, {len(rows) - passed} do not, of {len(rows)} rows")
+    return "\n".join(lines)
+
+
 def _cmd_modes(args: argparse.Namespace) -> int:
     from .loader import load_scene
     from .modes import analyse_modes
@@ -291,6 +361,8 @@ def _cmd_modes(args: argparse.Namespace) -> int:
         plot_mode(result, Path(args.out) / "lowest_mode.png")
     if args.json:
         print(json.dumps({k: v for k, v in result.items() if k not in ("lowest_mode", "nodes")}, indent=2))
+        return 0
+    if _quiet(args):
         return 0
     print(f"scene    {scene.name}   method {result['method']} "
           f"({', '.join(f'{k}={v}' for k, v in result['scene']['method'].items() if k != 'name')})")
@@ -337,8 +409,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     rows, text, stem = _bench_suite(args)
     if args.out:
         path = write_bench_page(Path(args.out), stem, rows, text, args.command_line, load_start, load_average())
-        print(f"wrote    {path} and {path.with_suffix('.json')}", file=sys.stderr)
-    print(json.dumps(rows, indent=2, default=str) if args.json else text)
+        _say(args, f"wrote    {path} and {path.with_suffix('.json')}", file=sys.stderr)
+    if args.json or not _quiet(args):
+        print(json.dumps(rows, indent=2, default=str) if args.json else text)
     return 0
 
 
@@ -362,7 +435,7 @@ def _bench_suite(args: argparse.Namespace) -> tuple[list[dict], str, str]:
                              f"has {len(steps)} values")
 
         def report(row: dict) -> None:
-            if not args.json and row.get("status") == "ok":
+            if not args.json and not _quiet(args) and row.get("status") == "ok":
                 print(f"  {row['code']} {row['n_particles']} particles: {row['particle_steps_per_s']:.3g} "
                       "particle-steps/s", file=sys.stderr, flush=True)
 
@@ -375,7 +448,7 @@ def _bench_suite(args: argparse.Namespace) -> tuple[list[dict], str, str]:
         integrations = _integrations(args.integrations)
 
         def report_explicit(row: dict) -> None:
-            if not args.json:
+            if not args.json and not _quiet(args):
                 rate = row.get("node_steps_per_s")
                 what = f"{rate:.3g} node-steps/s" if rate else f"failed: {row.get('error')}"
                 print(f"  {row['label']} {row.get('n_nodes')} nodes: {what}", file=sys.stderr, flush=True)
@@ -388,7 +461,7 @@ def _bench_suite(args: argparse.Namespace) -> tuple[list[dict], str, str]:
     cases = bench_cases(sizes, integrations)
 
     def progress(done: int, total: int, row: dict) -> None:
-        if not args.json:
+        if not args.json and not _quiet(args):
             print(f"  [{done}/{total}] {row['label']} {row['n_nodes']} nodes: {row['timings']['total']:.1f} s",
                   file=sys.stderr, flush=True)
 
@@ -403,6 +476,29 @@ def _judged(r) -> float:
     return r["fitted_finest3"] if r["range"] == "3 finest" else r["fitted"]
 
 
+def junit_run_names(table) -> dict[Any, str]:
+    """{row index: JUnit case name} of a study table's runs: "run h=0.125" (the label is the case's
+    class), with what else tells the label's curves apart (the problem, a swept key such as
+    nodes.jitter=0.2); a run id only where two runs would still share a name."""
+    import pandas as pd
+
+    from .report.analysis import curve_key
+
+    labels = table["label"].astype(str) if "label" in table.columns else pd.Series("run", index=table.index)
+    curves = curve_key(table) if len(table) else pd.Series(dtype=str)
+    hs = pd.to_numeric(table["h"], errors="coerce") if "h" in table.columns else pd.Series(np.nan, index=table.index)
+    names = {}
+    for i in table.index:
+        extra = str(curves.loc[i])[len(labels.loc[i]):].strip()
+        h = hs.loc[i]
+        names[i] = "run" + (f" h={h:.4g}" if np.isfinite(h) else "") + (f" {extra}" if extra else "")
+    counts = pd.Series(list(names.values())).value_counts()
+    for i in table.index:
+        if counts[names[i]] > 1:
+            names[i] += f" ({str(table.loc[i, 'run_id'])[:8]})" if "run_id" in table.columns else f" (#{i})"
+    return names
+
+
 def _cmd_study(args: argparse.Namespace) -> int:
     from .studies import load_study, run_study
 
@@ -411,28 +507,29 @@ def _cmd_study(args: argparse.Namespace) -> int:
         raise SceneError("study", args.study, "a study file ([base] and [sweep])",
                          f"is a scene file: run it with `meshverify run {args.study} --out DIR`")
     study = load_study(args.study, quick=args.quick)
-    print(f"study    {study.name}: {len(study.runs)} runs ({study.kind})" +
-          (f"; {study.duration}" if study.duration else ""), file=sys.stderr)
+    _say(args, f"study    {study.name}: {len(study.runs)} runs ({study.kind})" +
+         (f"; {study.duration}" if study.duration else ""), file=sys.stderr)
     from .feedback import threads_per_worker
 
     with threads_per_worker(args.jobs):  # jobs x threads <= cores
         summary = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, force=args.force,
-                            progress=not args.no_progress, command=args.command_line,
+                            progress=not (args.no_progress or _quiet(args)), command=args.command_line,
                             retry_failed=not args.no_retry_failed)
-    print(f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
-          f"wrote {args.out}/results.parquet")
+    _say(args, f"ran {summary['ran']}, cached {summary['cached']}, failed {summary['failed']}; "
+         f"wrote {args.out}/results.parquet")
     failed_runs = [f"failed run   {r['label']} {r['run_id']}: {r['error']}"
                    for _, r in summary["table"].iterrows() if r["status"] != "ok"]
     for line in failed_runs[:20]:  # why, one line each (the rest are in results.parquet)
         print(line, file=sys.stderr)
     if len(failed_runs) > 20:
-        print(f"... and {len(failed_runs) - 20} more failed runs (status and error in results.parquet)", file=sys.stderr)
+        print(f"... and {len(failed_runs) - 20} more failed runs (status and error in results.parquet)",
+              file=sys.stderr)
     rates: list = []
     if study.kind == "run":
         from .report.analysis import rates_table
 
         rates = rates_table(summary["table"], study.norms, study.expected_rates, asymptotic=study.asymptotic)
-        if len(rates):
+        if len(rates) and not _quiet(args):
             print(f"{'label':22s} {'norm':7s} {'levels':>6s} {'finest err':>10s} {'rate':>6s} {'finest 3':>8s} "
                   f"{'judged on':>10s} {'rate':>6s} {'expected':>8s}  result")
             for _, r in rates.iterrows():
@@ -446,9 +543,10 @@ def _cmd_study(args: argparse.Namespace) -> int:
                            for k, v in r.items()} for r in rates.to_dict("records")] if len(rates) else [],
                          indent=2, default=str))
     if args.junit:
-        cases = [{"name": f"run {r['run_id']}", "classname": f"{study.name}.{r['label']}",
+        names = junit_run_names(summary["table"])
+        cases = [{"name": names[i], "classname": f"{study.name}.{r['label']}",
                   "time": r.get("t_total"), "failure": None if r["status"] == "ok" else f"run failed: {r['error']}"}
-                 for _, r in summary["table"].iterrows()]
+                 for i, r in summary["table"].iterrows()]
         if len(rates):
             cases += [{"name": f"rate {r['norm']}", "classname": f"{study.name}.{r['curve']}",
                        "failure": (f"rate FAIL: judged on {r['range']}, fitted {_judged(r):.2f}, expected "
@@ -465,7 +563,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr)
         code = 1 if failures else 0
     if not args.no_report:
-        return _render(args.out) or code
+        return _render(args.out, _quiet(args)) or code
     return code
 
 
@@ -478,17 +576,18 @@ def _cmd_schema(args: argparse.Namespace) -> int:
 
         with atomic_path(Path(args.out), ".json") as tmp:
             tmp.write_text(text + "\n")
-        print(f"wrote    {args.out}", file=sys.stderr)
+        _say(args, f"wrote    {args.out}", file=sys.stderr)
     else:
         print(text)
     return 0
 
 
-def _render(out: str) -> int:
+def _render(out: str, quiet: bool = False) -> int:
     from .report import render_report
 
     paths = render_report(Path(out))
-    print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
+    if not quiet:
+        print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
     return 0
 
 
@@ -509,18 +608,41 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
             res, what = stale_runs(folder), "runs"
         libs = ", ".join(f"{k} {v}" for k, v in res["dependencies"].items())
-        print(f"installed code (per {what[:-1]}: the modules that compute it) with {libs}: "
-              f"{len(res['current'])} {what} current, {len(res['stale'])} stale")
+        _say(args, f"installed code (per {what[:-1]}: the modules that compute it) with {libs}: "
+                   f"{len(res['current'])} {what} current, {len(res['stale'])} stale")
+        if res["stale"]:
+            _say(args, "hashes: \"record\" is the code hash a stored run or verdict carries (what computed it), "
+                       "\"installed\" the hash of the same modules in the installed code")
         for ident, why in res["stale"]:
-            print(f"stale    {ident}: {why}")
+            print(f"stale    {ident}: {label_hashes(why)}")
         return 1 if res["stale"] else 0
     if suite:
         from .stability.report import render_stability
 
         paths = render_stability(folder)
-        print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
+        _say(args, f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
         return 0
-    return _render(args.dir)
+    return _render(args.dir, _quiet(args))
+
+
+#: the stale reasons that name two hashes, and the same reason with each hash labelled
+_HASH_REASONS = (
+    (r"computed by code (\S+); the modules it uses are now (\S+)",
+     r"record: computed by code \1; installed: the modules it uses hash to \2"),
+    (r"judged by code (\S+), the judge's modules are now (\S+)",
+     r"record: judged by code \1; installed: the judge's modules hash to \2"),
+    (r"\(its hash (\S+), now (\S+)\)", r"(record: its hash \1; installed: \2)"),
+)
+
+
+def label_hashes(why: str) -> str:
+    """A stale reason with each hash it names labelled: ``record`` (what the stored run or verdict
+    carries) or ``installed`` (the installed code's)."""
+    import re
+
+    for pattern, labelled in _HASH_REASONS:
+        why = re.sub(pattern, labelled, why)
+    return why
 
 
 def _cmd_problems(args: argparse.Namespace) -> int:
@@ -569,11 +691,14 @@ def build_parser() -> argparse.ArgumentParser:
     feedback = common.add_argument_group("feedback and limits")
     feedback.add_argument("-v", "--verbose", action="count", default=0,
                           help="one line per phase with its time (-vv: debug messages too)")
-    feedback.add_argument("-q", "--quiet", action="store_true", help="errors only: no progress bars or notes")
+    feedback.add_argument("-q", "--quiet", action="store_true",
+                          help="errors only: no progress bars, summaries, notes or 'wrote' lines (--json output and "
+                          "the listings of schema, problems, methods and effects still print)")
     feedback.add_argument("--progress", action="store_true",
                           help="progress bars on any stream, also when stderr is not a terminal (batch logs)")
     feedback.add_argument("--max-memory", type=_non_negative_float, metavar="GB", default=None,
-                          help="refuse scenes whose estimated memory exceeds this (default 80%% of the machine; 0: no limit)")
+                          help="refuse scenes whose estimated memory exceeds this (default 80%% of the machine; "
+                          "0: no limit)")
     feedback.add_argument("--max-steps", type=_non_negative_float, metavar="N", default=None,
                           help="refuse explicit runs of more time steps than this (default 1e8; 0: no limit)")
     sub_add = sub.add_parser
@@ -710,6 +835,25 @@ def _terminate_as_interrupt():
         return None
 
 
+#: the exit status of a command whose reader closed the pipe (128 + SIGPIPE, as a shell reports it)
+BROKEN_PIPE_STATUS = 141
+
+
+def _broken_pipe() -> int:
+    """``meshverify schema | head``: the reader has gone, so the rest of the output is dropped quietly
+    (standard output is pointed at the null device, so that the interpreter's last flush at exit
+    finds nowhere to fail either). Returns ``BROKEN_PIPE_STATUS``."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, sys.stdout.fileno())
+        finally:
+            os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # not a real file (a test's capture): nothing to point
+        pass
+    return BROKEN_PIPE_STATUS
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -717,8 +861,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args.command_line = "meshverify " + " ".join(shlex.quote(str(a)) for a in (sys.argv[1:] if argv is None else argv))
     saved = _feedback(args)
     previous_term = _terminate_as_interrupt()
+    import warnings
+
     try:
-        return int(args.func(args))
+        with warnings.catch_warnings():
+            if getattr(args, "quiet", False):  # errors only: no library warnings either
+                warnings.simplefilter("ignore")
+            code = int(args.func(args))
+            sys.stdout.flush()  # a reader that went away is found here, not at exit
+        return code
+    except BrokenPipeError:
+        return _broken_pipe()
     except MeshverifyError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

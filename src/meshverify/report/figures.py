@@ -140,24 +140,33 @@ def cost_figure(
     colour: Mapping[str, Any],
     xlabel: str = "total time per run t_total [s]",
     title: str = "",
+    quantity: str = "time",
+    floor: float = 0.0,
 ) -> Path:
-    """Relative error in ``norm`` against total wall time per run (log-log), one line per curve.
+    """Relative error in ``norm`` against what a run cost (log-log), one line per curve: its time
+    (``quantity="time"``) or the memory it added (``quantity="memory"``); the title names it.
 
-    Runs on the Pareto front (no other run, of any curve, is both faster and more accurate) are
+    Runs on the Pareto front (no other run, of any curve, is both cheaper and more accurate) are
     ringed in black and joined by a black staircase: the cheapest way to each accuracy in this study.
-    ``curves[name]`` has columns t_total, err and optionally loaded (bool): runs measured while the
-    machine's load exceeded its cores are crossed.
+    ``curves[name]`` has columns t_total (the cost, whatever it is), err and optionally loaded (bool):
+    on a time axis, runs measured while the machine's load exceeded its cores are crossed (the load
+    says nothing about memory, so a memory axis has no crosses). A cost at or below ``floor`` (0 MB
+    added, or an unmeasurable value) or not finite is no measurement: it is neither drawn nor on the
+    front.
     """
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
     all_t, all_e = [], []
     loaded_drawn = False
+    left_out = 0
     for i, (name, d) in enumerate(curves.items()):
-        d = d[(d["t_total"] > 0) & (d["err"] > 0)].sort_values("t_total")
+        measured = np.isfinite(d["t_total"]) & (d["t_total"] > max(floor, 0.0))
+        left_out += int((~measured & np.isfinite(d["err"]) & (d["err"] > 0)).sum())
+        d = d[measured & (d["err"] > 0)].sort_values("t_total")
         if not len(d):
             continue
         ax.loglog(d["t_total"], d["err"], marker=_MARKERS[i % len(_MARKERS)], color=colour[name], label=name)
-        if "loaded" in d.columns and d["loaded"].astype(bool).any():
+        if quantity == "time" and "loaded" in d.columns and d["loaded"].astype(bool).any():
             hot = d[d["loaded"].astype(bool)]
             ax.scatter(hot["t_total"], hot["err"], marker="x", s=60, color="k", zorder=6,
                        label="load above the cores" if not loaded_drawn else None)
@@ -174,7 +183,11 @@ def cost_figure(
         ax.legend(fontsize=8)
     ax.set_xlabel(xlabel)
     ax.set_ylabel(f"relative error ({norm})")
-    ax.set_title(f"cost of accuracy: {norm} error vs time" + (f"\n{title}" if title else ""), fontsize=10)
+    head = (f"cost of accuracy: {norm} error vs time" if quantity == "time" else
+            f"{norm} error vs {quantity}" + (" added by the run" if quantity == "memory" else ""))
+    if left_out:
+        head += f"\n{left_out} run(s) without a measured {quantity} not drawn"
+    ax.set_title(head + (f"\n{title}" if title else ""), fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     return _save(fig, path)
 
@@ -255,29 +268,68 @@ def modes_figure(curves: Mapping[str, pd.DataFrame], path: Path, colour: Mapping
     return _save(fig, path)
 
 
+#: history channels that are energies (drawn together); the others, but t and dt, are probes
+ENERGIES: tuple[str, ...] = ("kinetic", "strain", "elastic_energy", "plastic_dissipation", "external_work",
+                             "boundary_work", "constraint_work", "balance")
+
+
+#: history channels drawn each on their own axes, in this order, after the probes and the energies
+#: (the step and the wall's impulse have their own scales; the bar's length and radius are lengths)
+_OWN_AXES: tuple[str, ...] = ("dt", "impulse", "length", "radius")
+
+
+def _own_axes_channel(name: str) -> bool:
+    return name in _OWN_AXES or name.endswith(("_length", "_radius"))
+
+
 def history_figure(history: Mapping[str, Sequence[float]], path: Path, title: str = "") -> Path:
-    """Time histories of an explicit run: the probes (tip displacement, rms deviation, ...) on top,
-    the energies (kinetic, strain, external work, balance) below."""
+    """Time histories of an explicit run, stacked on a shared t axis: each probe (tip displacement,
+    rms deviation, ...) on its own axes, then the energies together (kinetic, strain, elastic,
+    plastic dissipation, external, boundary and constraint work, the balance dashed), then the time
+    step ``dt`` (log axis when it spans a decade), the impulse and, where recorded, the length and
+    radius (``length``, ``radius``, ``*_length``, ``*_radius``), each on its own axes. Channels that
+    stay 0 throughout, or are not one number per time, are left out."""
     plt = _plt()
-    t = np.asarray(history["t"])
-    energies = ("kinetic", "strain", "external_work", "boundary_work", "balance")
-    probes = [k for k in history if k not in (*energies, "t")]
-    fig, axes = plt.subplots(2 if probes else 1, 1, figsize=(6.4, 5.6 if probes else 3.2), sharex=True,
-                             squeeze=False)
-    if probes:
-        for name in probes:
-            axes[0, 0].plot(t, history[name], label=name)
-        axes[0, 0].legend(fontsize=8)
-        axes[0, 0].grid(alpha=0.3)
-    ax = axes[-1, 0]
-    for name in energies:
-        if name in history and np.any(np.asarray(history[name]) != 0):
-            ax.plot(t, history[name], label=name, ls="--" if name == "balance" else "-")
-    ax.set_xlabel("t")
-    ax.set_ylabel("energy")
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
+    t = np.asarray(history["t"], dtype=float)
+
+    def series(name: str) -> np.ndarray | None:
+        try:
+            y = np.asarray(history[name], dtype=float)
+        except (TypeError, ValueError):
+            return None
+        return y if y.shape == t.shape and np.any(np.nan_to_num(y) != 0) else None
+
+    channels = {k: y for k in history if k != "t" and (y := series(k)) is not None}
+    energies = [k for k in ENERGIES if k in channels]
+    own = [k for k in _OWN_AXES if k in channels] + sorted(k for k in channels if _own_axes_channel(k)
+                                                             and k not in _OWN_AXES)
+    probes = [k for k in channels if k not in energies and k not in own]
+    panels: list[tuple[str, list[str]]] = [(k, [k]) for k in probes]
+    if energies:
+        panels.append(("energy", energies))
+    panels += [(k, [k]) for k in own]
+    if not panels:
+        panels = [("energy", [])]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(6.4, 0.6 + 2.1 * len(panels)), sharex=True, squeeze=False)
+    cmap = plt.get_cmap("tab10")
+    for ax, (ylabel, names) in zip(axes[:, 0], panels, strict=True):
+        for k, name in enumerate(names):
+            y = channels[name]
+            if ylabel == "energy":
+                ax.plot(t, y, label=name, color="k" if name == "balance" else cmap(ENERGIES.index(name) % 10),
+                        ls="--" if name == "balance" else "-")
+            else:
+                ax.plot(t, y, color=cmap(k % 10))
+        if ylabel == "dt":
+            y = channels["dt"]
+            pos = y[np.isfinite(y) & (y > 0)]
+            if pos.size and pos.size == np.isfinite(y).sum() and pos.max() >= 10 * pos.min():
+                ax.set_yscale("log")
+        ax.set_ylabel(ylabel)
+        if ylabel == "energy" and ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, ncol=2)
+        ax.grid(alpha=0.3)
+    axes[-1, 0].set_xlabel("t")
     if title:
         axes[0, 0].set_title(title)
     return _save(fig, path)
@@ -341,11 +393,6 @@ def probe_figure(
     if single:
         ax.set_title(f"{probe} against t" + (" (log axis)" if log else ""))
     return _save(fig, path)
-
-
-#: history channels that are energies (drawn together); the others, but t and dt, are probes
-ENERGIES: tuple[str, ...] = ("kinetic", "strain", "elastic_energy", "plastic_dissipation", "external_work",
-                             "boundary_work", "constraint_work", "balance")
 
 
 def energy_figure(panels: Mapping[str, tuple[str, Mapping[str, Sequence[float]]]], path: Path) -> Path:

@@ -22,6 +22,7 @@ from .context import ReportContext
 from .document import fmt
 
 __all__ = [
+    "MEMORY_FLOOR_MB",
     "QuantityInfo",
     "as_float",
     "curves",
@@ -29,7 +30,9 @@ __all__ = [
     "has_times",
     "is_reference",
     "levels",
+    "level_count",
     "max_levels",
+    "measured_memory",
     "measures",
     "norms",
     "norms_with_values",
@@ -44,6 +47,10 @@ __all__ = [
 
 #: the norms a report looks for when study.json names none
 _DEFAULT_NORMS = ("l2", "h1", "energy")
+#: memory a run added below this (MB) is no measurement: the run lived in memory its process already
+#: held (0 MB, or a few pages), so what it needs is unknown; such runs are not drawn, interpolated or
+#: ranked by memory
+MEMORY_FLOOR_MB = 1.0
 
 
 def as_float(x: Any, default: float) -> float:
@@ -158,6 +165,24 @@ def usable(ctx: ReportContext, norm: str, what: str) -> bool:
         ctx.note(f"{what}: {col} has no finite value in any ok run (norm {norm} not computed)")
         return False
     return True
+
+
+def measured_memory(values: pd.Series) -> pd.Series:
+    """The memory a run added (MB) where it is a measurement: NaN where not finite or below
+    ``MEMORY_FLOOR_MB``."""
+    v = pd.to_numeric(values, errors="coerce").astype(float)
+    return v.where(np.isfinite(v) & (v >= MEMORY_FLOOR_MB))
+
+
+def level_count(ok: pd.DataFrame) -> tuple[int, int]:
+    """(fewest, most) refinement levels of a curve: distinct finite positive h per curve of ``ok``
+    ((0, 0) without an h column or rows)."""
+    if ok.empty or "h" not in ok.columns:
+        return 0, 0
+    keys, h = curve_key(ok), num(ok, "h")
+    counts = [int(np.unique(h[(keys == k) & np.isfinite(h) & (h > 0)]).size) for k in keys.unique()]
+    counts = [c for c in counts if c > 0]
+    return (min(counts), max(counts)) if counts else (0, 0)
 
 
 def max_levels(ok: pd.DataFrame, col: str) -> int:

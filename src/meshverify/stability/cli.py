@@ -52,21 +52,27 @@ def _cmd(args: argparse.Namespace) -> int:
 
     with threads_per_worker(args.jobs):  # jobs x threads <= cores
         table = run_suite(args.out, cases=_split(args.cases), methods=_split(args.methods), quick=args.quick,
-                          jobs=args.jobs, scheduler=args.scheduler, force=args.force, progress=not args.no_progress,
+                          jobs=args.jobs, scheduler=args.scheduler, force=args.force,
+                          progress=not (args.no_progress or getattr(args, "quiet", False)),
+                          log=(lambda line: None) if getattr(args, "quiet", False) else None,
                           command="meshverify " + " ".join(sys.argv[1:]))
-    print(format_matrix(table))
+    quiet = bool(getattr(args, "quiet", False))  # -q: errors only
     counts = table["verdict"].value_counts().to_dict()
-    print(f"\n{len(table)} verdicts: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in
-                                                  ("PASS", "DIAGNOSED", "DEGRADED", "NOT MEASURED", "FAIL")) +
-          f"; {time.perf_counter() - t0:.0f} s; wrote {args.out}/results.parquet")
+    if not quiet:
+        print(format_matrix(table))
+        print(f"\n{len(table)} verdicts: " + ", ".join(f"{v} {counts.get(v, 0)}" for v in
+                                                      ("PASS", "DIAGNOSED", "DEGRADED", "NOT MEASURED", "FAIL")) +
+              f"; {time.perf_counter() - t0:.0f} s; wrote {args.out}/results.parquet")
     paths = render_stability(Path(args.out))
-    print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
+    if not quiet:
+        print(f"wrote    {paths['markdown']}, {paths['html']} and {len(paths['figures'])} figures")
     return 0
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Add ``meshverify stability`` to the subparsers of the main command."""
-    p = subparsers.add_parser("stability", help="hard cases for every method: PASS, DIAGNOSED, DEGRADED, NOT MEASURED or FAIL, "
+    p = subparsers.add_parser("stability", help="hard cases for every method: PASS, DIAGNOSED, DEGRADED, NOT MEASURED "
+                              "or FAIL, "
                               "with a report")
     p.add_argument("--out", help="output folder (runs are cached there)")
     p.add_argument("--quick", action="store_true", help="the mildest two levels of each knob, small resolutions")

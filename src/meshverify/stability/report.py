@@ -23,7 +23,7 @@ import pandas as pd
 from ..report.document import Document
 from .verdict import VERDICTS
 
-__all__ = ["render_stability", "matrix_cells", "cell_text"]
+__all__ = ["render_stability", "matrix_cells", "cell_text", "label_legend", "describe_method"]
 
 _COLOURS = {"PASS": "#2e7d32", "DIAGNOSED": "#1565c0", "NOT MEASURED": "#616161", "DEGRADED": "#ef6c00",
             "FAIL": "#c62828"}
@@ -71,6 +71,124 @@ def matrix_cells(table: pd.DataFrame) -> tuple[list[str], list[str], dict[tuple[
     labels = list(dict.fromkeys(table["label"]))
     cells = {(c, lab): cell_text(g) for (c, lab), g in table.groupby(["case", "label"], sort=False)}
     return cases, labels, cells
+
+
+_BASIS = {1: "linear", 2: "quadratic", 3: "cubic"}
+_ELEMENTS = {"P1": "linear (P1 triangles)", "P2": "quadratic (P2 triangles)", "Q1": "bilinear (Q1 quadrilaterals)",
+             "Q2": "biquadratic (Q2 quadrilaterals)"}
+
+
+def _g(v: Any) -> str:
+    return f"{v:g}" if isinstance(v, int | float) and not isinstance(v, bool) else str(v)
+
+
+def _with_defaults(m: dict[str, Any]) -> dict[str, Any]:
+    """A [method] table with the method's defaults for the keys it leaves out (a scene refused at
+    load carries only what was written)."""
+    from ..errors import MeshverifyError
+    from ..methods import get_method
+
+    try:
+        schema = get_method(str(m.get("name"))).schema()
+    except (MeshverifyError, KeyError, TypeError):
+        return dict(m)
+    from ..schema import REQUIRED
+
+    defaults = {k: opt.default for k, opt in schema.items() if getattr(opt, "default", None) not in (None, REQUIRED)}
+    return {**defaults, **m}
+
+
+def describe_method(m: dict[str, Any]) -> dict[str, str]:
+    """{method, scheme, basis, support} of a [method] table, in words (what a label stands for);
+    the method's defaults fill the keys the table leaves out."""
+    m = _with_defaults(m)
+    name = str(m.get("name", "?"))
+    if name == "fem":
+        element = str(m.get("element", "?"))
+        order = m.get("intorder")
+        return {"method": "FEM (scikit-fem reference)",
+                "scheme": f"Galerkin, element {element}" + (f", quadrature order {_g(order)}" if order else ""),
+                "basis": _ELEMENTS.get(element, element), "support": "one element"}
+    if name == "rkpm":
+        integration = str(m.get("integration", "?"))
+        scheme = integration + (f" order {_g(m['order'])}" if integration == "gauss" and "order" in m else "")
+        if m.get("cells"):
+            scheme += f" on {_g(m['cells'])} cells"
+        support = f"{_g(m['support'])} x spacing" if "support" in m else "default"
+        if m.get("support_kind") not in (None, "uniform"):
+            support += f" ({m['support_kind']})"
+        basis = m.get("basis")
+        basis_text = _BASIS.get(basis, f"order {_g(basis)}") if basis is not None else "default"
+        if m.get("window"):
+            basis_text += f", {m['window']} window"
+        return {"method": "RKPM", "scheme": scheme + " integration", "basis": basis_text, "support": support}
+    if name == "sph":
+        scheme = str(m.get("formulation", "?")).replace("_", " ")
+        if m.get("gradient"):
+            scheme += f", {m['gradient']} gradient"
+        return {"method": "SPH", "scheme": scheme, "basis": f"{m.get('kernel', '?')} kernel",
+                "support": f"h = {_g(m['h_ratio'])} x spacing" if "h_ratio" in m else "default"}
+    if name == "pd":
+        return {"method": "peridynamics", "scheme": f"{m.get('model', '?')} model" +
+                (f", {m['solver']} solver" if m.get("solver") else ""), "basis": "-",
+                "support": f"horizon {_g(m['horizon_ratio'])} x spacing" if "horizon_ratio" in m else "default"}
+    rest = ", ".join(f"{k}={_g(v)}" for k, v in m.items() if k not in ("name", "label"))
+    return {"method": name, "scheme": rest or "-", "basis": "-", "support": "-"}
+
+
+def _method_of(row: dict[str, Any], out: Path, cache: dict[str, Any]) -> dict[str, Any] | None:
+    """The [method] table a verdict's run had: from its record, or from the refused scene."""
+    run_dir = row.get("run_dir")
+    if isinstance(run_dir, str) and run_dir:
+        if run_dir not in cache:
+            try:
+                record = json.loads((out / run_dir / "result.json").read_text(encoding="utf-8"))
+                cache[run_dir] = (record.get("scene") or {}).get("method")
+            except (OSError, ValueError, AttributeError):
+                cache[run_dir] = None
+        if isinstance(cache[run_dir], dict):
+            return cache[run_dir]
+    try:
+        inputs = json.loads(row.get("inputs") or "[]")
+    except (TypeError, ValueError):
+        return None
+    for inp in inputs if isinstance(inputs, list) else []:
+        scene = inp.get("scene") if isinstance(inp, dict) else None
+        if isinstance(scene, dict) and isinstance(scene.get("method"), dict):
+            return scene["method"]
+    return None
+
+
+def label_legend(table: pd.DataFrame, out: str | Path) -> list[list[str]]:
+    """One row per label of ``table`` (in order of appearance): label, method, scheme, basis,
+    support, from the [method] tables its runs had (a setting that differs between runs, such as
+    a case's knob, lists each value)."""
+    out = Path(out)
+    cache: dict[str, Any] = {}
+    seen: dict[str, dict[str, list[str]]] = {}
+    for row in table.to_dict("records"):
+        label = str(row.get("label"))
+        method = _method_of(row, out, cache)
+        entry = seen.setdefault(label, {k: [] for k in ("method", "scheme", "basis", "support")})
+        if method is None:
+            continue
+        for k, v in describe_method(method).items():
+            if v not in entry[k]:
+                entry[k].append(v)
+    return [[label, *(_join(entry[k]) for k in ("method", "scheme", "basis", "support"))]
+            for label, entry in seen.items()]
+
+
+def _join(values: list[str]) -> str:
+    """Several settings of one label as one cell: "1.05, 1.5, 2 x spacing" where they differ in the
+    leading number only, else joined by "; " ("?" when no run says)."""
+    if not values:
+        return "?"
+    parts = [v.split(" ", 1) for v in values]
+    if len(values) > 1 and all(len(p) == 2 and p[1] == parts[0][1] and _as_float(p[0]) is not None for p in parts):
+        numbers = sorted((p[0] for p in parts), key=lambda x: float(x))
+        return ", ".join(numbers) + " " + parts[0][1]
+    return "; ".join(values)
 
 
 class _Doc(Document):
@@ -203,7 +321,8 @@ def render_stability(out: str | Path) -> dict[str, Any]:
     doc.para("PASS: finite, ok and within the case's accuracy bound. DIAGNOSED: refused at load or stopped with a "
              "message naming the cause and a fix. DEGRADED: finite and ok but outside the bound (the number is the "
              "factor). NOT MEASURED: finite and ok, but the run has nothing the case's criterion can compare (no error "
-             "norm, reference quantity or conserved energy): counted apart, never a PASS. FAIL: silent (NaN/inf in the record, ok with a missing quantity, an energy blow-up not "
+             "norm, reference quantity or conserved energy): counted apart, never a PASS. FAIL: silent (NaN/inf in the "
+             "record, ok with a missing quantity, an energy blow-up not "
              "stopped, an unexpected exception, past the time budget).")
     doc.heading("FAIL first")
     fails = table[table["verdict"] == "FAIL"]
@@ -220,9 +339,17 @@ def render_stability(out: str | Path) -> dict[str, Any]:
              "differ, how many reached each verdict.")
     doc.table(["label", *cases], [[lab, *(cells[(c, lab)]["text"] if (c, lab) in cells else "." for c in cases)]
                                   for lab in labels])
-    doc.heading("Which methods stay stable where (summary for the README)", 3)
+    doc.heading("Verdicts only", 3)
+    doc.para("The matrix without its numbers: which methods stay stable where.")
     doc.table(["label", *cases], [[lab, *(cells[(c, lab)]["verdict"] if (c, lab) in cells else "." for c in cases)]
                                   for lab in labels])
+    legend = label_legend(table, out)
+    if legend:
+        doc.heading("What the labels mean", 3)
+        doc.para("Each label names a method and its settings (read from the runs' records): RKPM labels are "
+                 "rkpm-INTEGRATION, \"-q\" for the quadratic basis and \"-aN\" for a support of N times the nodal "
+                 "spacing; a setting that a case varies (its knob) lists every value it took.")
+        doc.table(["label", "method", "scheme", "basis", "support"], legend)
     from .registry import available_cases
 
     registered = available_cases()

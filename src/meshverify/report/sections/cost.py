@@ -10,7 +10,17 @@ from .. import figures as figs
 from ..analysis import MEMORY_COLUMN, cost_column, cost_table, curve_key, finest_rows, pareto_front, with_memory
 from ..context import ReportContext
 from ..document import fmt, fmt_int
-from ..tables import curves, has_times, levels, measures, norms_with_values, num, settings
+from ..tables import (
+    MEMORY_FLOOR_MB,
+    curves,
+    has_times,
+    levels,
+    measured_memory,
+    measures,
+    norms_with_values,
+    num,
+    settings,
+)
 from . import register_section
 
 
@@ -67,19 +77,44 @@ def render(ctx: ReportContext) -> None:
                             fmt(e[i])] for i in idx])
 
 
+def _reached(r: pd.Series, lv: float) -> tuple[float, bool]:
+    """(cost to reach level ``lv``, whether it is "at or below") of a ``cost_table`` row: the
+    interpolated cost; where the label's cheapest run is already below the level, that run's cost
+    (the level is reached at or below it); NaN where the finest run is still above it."""
+    t = float(r[repr(lv)])
+    if np.isfinite(t):
+        return t, False
+    if bool(r.get(f"above_{lv!r}", False)) and np.isfinite(float(r["t_min"])):
+        return float(r["t_min"]), True
+    return float("nan"), False
+
+
+def _cell(value: float, at_or_below: bool) -> str:
+    if not np.isfinite(value):
+        return "-"
+    return f"<= {fmt(value)} (at or below)" if at_or_below else fmt(value)
+
+
 def _memory_cost(ctx: ReportContext, norms: list[str], levels: list[float], colour, rows: pd.DataFrame,
                  suffix: str, setting: str, keys: pd.Series) -> None:
     """Sub-sections where the runs recorded their memory: the headline (time and memory each label
     needs to reach each error level in the first norm, with the ratio to the fastest label of the
     same setting), error against memory, and the memory to reach each level (interpolated as the
-    time is). ``rows``: the ok runs of one setting (``setting_key``), figures suffixed ``suffix``."""
+    time is). ``rows``: the ok runs of one setting (``setting_key``), figures suffixed ``suffix``.
+
+    A label whose cheapest run is already below a level counts at that run's time, marked "at or
+    below" (it reaches the level no later). Memory below ``MEMORY_FLOOR_MB`` added (0 MB: the run
+    lived in memory its process already held) is no measurement: not drawn, interpolated or ranked."""
     ok = with_memory(rows)
+    raw = num(ok, MEMORY_COLUMN)
+    ok = ok.assign(**{MEMORY_COLUMN: measured_memory(raw)})
     mem = num(ok, MEMORY_COLUMN)
-    if not norms or not (np.isfinite(mem) & (mem > 0)).any():
+    if not norms or not np.isfinite(mem).any():
         return
     doc, tc = ctx.doc, cost_column(ok)
     norm = norms[0]
     where = f" ({setting})" if setting else ""
+    unmeasured = int((np.isfinite(raw) & ~np.isfinite(mem)).sum())
     if levels:
         times = cost_table(ok, [norm], levels, keys=keys)
         memory = cost_table(ok, [norm], levels, cost=MEMORY_COLUMN, keys=keys)
@@ -88,21 +123,27 @@ def _memory_cost(ctx: ReportContext, norms: list[str], levels: list[float], colo
             doc.para(f"For each label, the {tc} [s] and the memory its run added to the process [MB] needed "
                      f"to reach each relative {norm} error, interpolated along its own curve (log-log between "
                      "neighbouring levels), and the time over the fastest label's at that level"
-                     f"{' in this setting' if setting else ''}. \"-\": not reached (finest run above it) or above "
-                     "the range (cheapest run already below it).")
-            fastest = {lv: np.nanmin(times[repr(lv)].to_numpy(float)) if np.isfinite(times[repr(lv)]).any()
-                       else np.nan for lv in levels}
+                     f"{' in this setting' if setting else ''}. \"<= t (at or below)\": the label's cheapest "
+                     "run is already below the level, so it reaches the level at or below that run's cost; it "
+                     "counts for the fastest at that cost (a ratio against such a time is a lower bound, the "
+                     "label's own ratio an upper bound). \"-\": not reached (finest run above it).")
+            if unmeasured:
+                doc.para(f"{unmeasured} run(s) added less than {MEMORY_FLOOR_MB:g} MB (they lived in memory their "
+                         "process already held, so what they need is not measured): their memory is left out of "
+                         "the memory columns and figures.")
+            reached = {lv: [_reached(r, lv) for _, r in times.iterrows()] for lv in levels}
+            fastest = {lv: min((t for t, _ in reached[lv] if np.isfinite(t)), default=float("nan"))
+                       for lv in levels}
             mem_by = memory.set_index("curve") if len(memory) else None
             table_rows = []
-            for _, r in times.iterrows():
+            for k, (_, r) in enumerate(times.iterrows()):
                 row = [r["curve"]]
                 for lv in levels:
-                    t = float(r[repr(lv)])
-                    m = float(mem_by.loc[r["curve"], repr(lv)]) if mem_by is not None and r["curve"] in mem_by.index \
-                        else float("nan")
+                    t, below = reached[lv][k]
+                    m, m_below = (_reached(mem_by.loc[r["curve"]], lv) if mem_by is not None
+                                  and r["curve"] in mem_by.index else (float("nan"), False))
                     ratio = t / fastest[lv] if np.isfinite(t) and fastest[lv] > 0 else float("nan")
-                    row += [fmt(t) if np.isfinite(t) else "-", f"{ratio:.2f}" if np.isfinite(ratio) else "-",
-                            fmt(m) if np.isfinite(m) else "-"]
+                    row += [_cell(t, below), f"{ratio:.2f}" if np.isfinite(ratio) else "-", _cell(m, m_below)]
                 table_rows.append(row)
             doc.table(["label", *[h for lv in levels for h in (f"{tc} to {fmt(lv)} [s]", "x fastest",
                                                                f"memory to {fmt(lv)} [MB]")]], table_rows)
@@ -112,8 +153,9 @@ def _memory_cost(ctx: ReportContext, norms: list[str], levels: list[float], colo
             continue
         path = figs.cost_figure(lines, n, ctx.figdir / f"memory_{n}{suffix}.png", colour,
                                 xlabel="memory added by the run [MB] (peak resident set minus its start)",
-                                title=setting)
-        ctx.figure(path, f"{n} error against the memory each run added{where}; ringed points form the Pareto front")
+                                title=setting, quantity="memory")
+        ctx.figure(path, f"{n} error against the memory each run added{where} (runs that added less than "
+                         f"{MEMORY_FLOOR_MB:g} MB are not drawn: not measured); ringed points form the Pareto front")
 
 
 def _timing_note(ctx: ReportContext, ok: pd.DataFrame) -> None:

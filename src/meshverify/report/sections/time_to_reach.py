@@ -24,8 +24,8 @@ def render(ctx: ReportContext) -> None:
     doc.para(f"Seconds ({cost_column(ok)}) each label needs to reach the error level (a norm's relative error, or a "
              "quantity's relative error against its reference), interpolated linearly in "
              "log t against log error between neighbouring runs of its own curve. \"not reached\": "
-             "its finest run is still above the level; \"above range\": its cheapest run is already "
-             "below the level (that run's time is an upper bound).")
+             "its finest run is still above the level; \"<= t (at or below)\": its cheapest run is already "
+             "below the level, so the label reaches it at or below that run's time t.")
     rows = []
     for _, r in table.iterrows():
         row = [r["curve"], timed[int(r["norm"][1:])][0], f"{fmt(r['err_min'])} .. {fmt(r['err_max'])}"]
@@ -34,7 +34,7 @@ def render(ctx: ReportContext) -> None:
             if np.isfinite(v):
                 row.append(fmt(v))
             elif r[f"above_{lv!r}"]:
-                row.append(f"above range (<= {fmt(r['t_min'])})")
+                row.append(f"<= {fmt(r['t_min'])} (at or below)")
             else:
                 row.append("not reached")
         rows.append(row)
