@@ -104,10 +104,10 @@ QUOTED = [
 
 #: measurements made by hand that no file in the repository records: (text in README.md, where from)
 UNRECORDED = [
-    ("The full suite (884 tests) took 9 min 37 s", "the clean-clone run of commit ae522e5 (by hand)"),
-    ("the install 9 min 45 s", "the clean-clone run of commit ae522e5 (by hand)"),
-    ("88 with their parameters", "pytest's count on the clean clone of commit ae522e5"),
-    ("`python -m pytest -q -m \"not slow\"`, 796 tests", "pytest's count on the clean clone of commit ae522e5"),
+    ("The full suite (949 tests) took 11 min 35 s", "the clean-clone run of commit a6cc527 in session 5 (by hand)"),
+    ("the install 12 min 35 s", "the clean-clone run of commit a6cc527 in session 5 (by hand)"),
+    ("88 with their parameters", "pytest's count on the clean clone of commit a6cc527"),
+    ("`python -m pytest -q -m \"not slow\"`, 861 tests", "pytest's count on the clean clone of commit a6cc527"),
     ("`--quick`: 202 verdicts in 116 s", "a quick run of session 3, not shipped"),
 ]
 
