@@ -104,10 +104,10 @@ QUOTED = [
 
 #: measurements made by hand that no file in the repository records: (text in README.md, where from)
 UNRECORDED = [
-    ("The full suite (949 tests) took 11 min 35 s", "the clean-clone run of commit a6cc527 in session 5 (by hand)"),
-    ("the install 12 min 35 s", "the clean-clone run of commit a6cc527 in session 5 (by hand)"),
-    ("88 with their parameters", "pytest's count on the clean clone of commit a6cc527"),
-    ("`python -m pytest -q -m \"not slow\"`, 861 tests", "pytest's count on the clean clone of commit a6cc527"),
+    ("The full suite (986 tests) took 11 min 31 s", "the clean-clone run of commit a5f0530 in session 5 (by hand)"),
+    ("the install 11 min 41 s", "the clean-clone run of commit a5f0530 in session 5 (by hand)"),
+    ("88 with their parameters", "pytest's count on the clean clone of commit a5f0530"),
+    ("`python -m pytest -q -m \"not slow\"`, 898 tests", "pytest's count on the clean clone of commit a5f0530"),
     ("`--quick`: 202 verdicts in 116 s", "a quick run of session 3, not shipped"),
 ]
 
